@@ -1,0 +1,59 @@
+"""``ibvsplan`` entry point: a click group whose sub-commands load on demand."""
+
+from __future__ import annotations
+
+import importlib
+
+import click
+
+# name -> "module:attribute"; modules are imported only when the command runs
+# (or when its own --help is shown), which keeps `ibvsplan --help` fast.
+COMMANDS = {
+    "plan": ("ibvsplan.cli.plan", "plan", "Plan image-point paths (from a geometry file, an image pair or a bag)."),
+    "estimate": ("ibvsplan.cli.estimate", "estimate", "Estimate G, g and depths from two images or a bag."),
+    "batch": ("ibvsplan.cli.batch", "batch", "Plan for many bags or image pairs, one output per input."),
+    "simulate": ("ibvsplan.cli.simulate", "simulate", "Closed-loop IBVS simulation of plans (paper replica by default)."),
+    "render": ("ibvsplan.cli.render", "render", "Draw a plan: image paths over the goal image, camera path."),
+    "demo": ("ibvsplan.cli.demo", "demo", "Run the paper-replica scene through every algorithm."),
+}
+
+
+class LazyGroup(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in COMMANDS:
+            return None
+        module, attr, _ = COMMANDS[name]
+        return getattr(importlib.import_module(module), attr)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        # Short help from the table: listing commands must not import them.
+        with formatter.section("Commands"):
+            formatter.write_dl([(n, h) for n, (_, _, h) in COMMANDS.items()])
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="ibvsplan")
+def cli() -> None:
+    """Calibration-free image-point path planning for image-based visual servoing.
+
+    Pipeline: images or ROS bags -> matched points -> G, g, depths (up to
+    scale) -> planned image paths (CSV/YAML) that a real-time IBVS controller
+    tracks.  Data goes to stdout or -o files; logs and warnings go to stderr.
+
+    \b
+    Example:
+      ibvsplan demo --out demo_out
+      ibvsplan plan --geometry geometry.yaml -o plan.csv
+      ibvsplan plan initial.png goal.png -o plan.csv
+    """
+
+
+def main() -> None:
+    cli(prog_name="ibvsplan")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

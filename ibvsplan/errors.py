@@ -1,0 +1,106 @@
+"""Exception hierarchy of ibvsplan and the exit codes the CLI maps them to.
+
+Library code raises these; the command layer (``ibvsplan.cli``) turns them
+into one line on stderr and the documented exit code.  Every error carries
+*what* went wrong, optionally *where* (a file, a field, a bag topic) and a
+*hint* on how to fix it, so the one-line message is actionable.
+
+Exit codes (documented in README.md, a contract for scripts and Makefiles):
+
+====  ==========================================================
+code  meaning
+====  ==========================================================
+0     success
+1     batch: at least one item failed (others were processed)
+2     usage error (bad option or argument; raised by click)
+3     input error: missing, unreadable or malformed file
+4     geometry error: invalid values (NaN, Z <= 0, bad shapes,
+      G not similar to a rotation, rotation too close to 180 deg,
+      endpoints outside the field of view)
+5     estimation error: too few matches/inliers, degenerate views
+6     bag error: corrupt bag, missing/non-image topic, bad encoding
+7     planning error: no plan satisfies the constraints
+70    internal error (a bug: please report it)
+====  ==========================================================
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "EXIT_OK",
+    "EXIT_BATCH_FAILED",
+    "EXIT_USAGE",
+    "EXIT_INTERNAL",
+    "IbvsplanError",
+    "InputError",
+    "GeometryError",
+    "EstimationError",
+    "BagError",
+    "PlanningError",
+]
+
+EXIT_OK = 0
+EXIT_BATCH_FAILED = 1
+EXIT_USAGE = 2
+EXIT_INTERNAL = 70
+
+
+class IbvsplanError(Exception):
+    """Base class: an error the user can act on (not a bug).
+
+    Parameters
+    ----------
+    what:
+        What went wrong, e.g. ``"Z0 has 7 values, expected 8"``.
+    where:
+        Optional location: a path, ``path:field``, a topic.
+    hint:
+        Optional fix, e.g. ``"give one depth per point"``.
+    """
+
+    exit_code: int = 1
+
+    def __init__(self, what: str, *, where: str | None = None, hint: str | None = None):
+        self.what = what
+        self.where = where
+        self.hint = hint
+        super().__init__(self.one_line())
+
+    def one_line(self) -> str:
+        """The single stderr line: ``what [where]; hint``, without newlines."""
+        s = self.what
+        if self.where:
+            s += f" [{self.where}]"
+        if self.hint:
+            s += f"; {self.hint}"
+        return " ".join(s.split())
+
+
+class InputError(IbvsplanError):
+    """A file is missing, unreadable or malformed (exit code 3)."""
+
+    exit_code = 3
+
+
+class GeometryError(IbvsplanError):
+    """The two-view geometry is invalid or unusable for planning (exit code 4)."""
+
+    exit_code = 4
+
+
+class EstimationError(IbvsplanError):
+    """G, g or depths could not be estimated from the images (exit code 5)."""
+
+    exit_code = 5
+
+
+class BagError(InputError):
+    """A ROS bag cannot be read, or holds no usable image stream (exit code 6)."""
+
+    exit_code = 6
+
+
+class PlanningError(IbvsplanError):
+    """No plan satisfies the constraints (exit code 7)."""
+
+    exit_code = 7
