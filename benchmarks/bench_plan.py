@@ -1,0 +1,130 @@
+"""Planner benchmark: m = 100 points, N = 1001 samples for every algorithm (target < 20 ms), growth with m
+and N, and CLI start-up (`ibvsplan --help`, target < 0.3 s; `ibvsplan plan --geometry`).
+
+Run:  python benchmarks/bench_plan.py [--write docs/benchmarks.md]
+Timings are the median (and best) of repeated runs on a warm process; the machine is shared, so the
+best-of value is the one to compare against the target.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ibvsplan.core.algorithms import ALGORITHMS
+from ibvsplan.core.planner import plan
+from ibvsplan.io.geometry_file import save_geometry
+from ibvsplan.synthetic import random_scene
+
+TARGET_MS = 20.0
+
+
+def time_it(fn, repeat: int = 25) -> tuple[float, float]:
+    fn()  # warm-up
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(ts), 1e3 * min(ts)
+
+
+def wall(cmd: list[str], repeat: int = 7) -> tuple[float, float]:
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts), min(ts)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--write", type=Path, default=None, help="update the 'Planner' section of this markdown file")
+    args = ap.parse_args()
+
+    lines: list[str] = []
+    out = lines.append
+    geom100 = random_scene(0, m=100).geometry()
+    out(f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores (shared), "
+        f"Python {platform.python_version()}, numpy {np.__version__}; {time.strftime('%Y-%m-%d', time.gmtime())}.")
+    out("")
+    out(f"### m = 100 points, N = 1001 samples (target < {TARGET_MS:g} ms)")
+    out("")
+    out("| algorithm | median ms | best ms | corrected samples | < 20 ms |")
+    out("|---|---:|---:|---:|---|")
+    for a in ALGORITHMS:
+        med, best = time_it(lambda a=a: plan(geom100, a, samples=1001))
+        p = plan(geom100, a, samples=1001)
+        out(f"| {a} | {med:.2f} | {best:.2f} | {p.info.get('corrected_samples', '-')} | {'yes' if best < TARGET_MS else 'NO'} |")
+    # a scene where the correction is active in many samples
+    from ibvsplan.synthetic import paper_replica
+
+    sc = paper_replica()
+    rng = np.random.default_rng(0)
+    X = np.concatenate([sc.X_obj, rng.uniform([-0.08, -0.05, -0.05], [0.08, 0.05, 0.0], size=(92, 3))])
+    from dataclasses import replace
+
+    geom_rep = replace(sc, X_obj=X).geometry()
+    out("")
+    out("Paper-replica poses with 100 points and the paper's margins (correction active in about half the samples):")
+    out("")
+    out("| algorithm | median ms | best ms | corrected samples |")
+    out("|---|---:|---:|---:|")
+    for a in ALGORITHMS:
+        med, best = time_it(lambda a=a: plan(geom_rep, a, samples=1001, margin=sc.margins))
+        p = plan(geom_rep, a, samples=1001, margin=sc.margins)
+        out(f"| {a} | {med:.2f} | {best:.2f} | {p.info.get('corrected_samples', '-')} |")
+
+    out("")
+    out("### Growth (cmin, median ms)")
+    out("")
+    Ns = (101, 1001, 10001)
+    ms = (10, 100, 1000)
+    geoms = {m: random_scene(1, m=m).geometry() for m in ms}
+    out("| m \\ N | " + " | ".join(str(N) for N in Ns) + " |")
+    out("|---|" + "---:|" * len(Ns))
+    per = {}
+    for m in ms:
+        row = [time_it(lambda m=m, N=N: plan(geoms[m], "cmin", samples=N), repeat=5 if m * N > 1e6 else 25)[0] for N in Ns]
+        per.update({(m, N): 1e6 * t / (m * N) for t, N in zip(row, Ns)})
+        out(f"| {m} | " + " | ".join(f"{t:.2f}" for t in row) + " |")
+    out("")
+    out("Cost per point-sample (ns): " + ", ".join(f"m x N = {m * N:.0e}: {v:.0f}" for (m, N), v in sorted(per.items(), key=lambda kv: kv[0][0] * kv[0][1])) + ".")
+    out("Below m x N ~ 1e4 the fixed per-call cost (eigen-decomposition, validation, ~0.5 ms) dominates; above,")
+    out("time grows about linearly with m x N (a few passes over (T, m, 3) arrays; cmin adds a (T, 15, 3)")
+    out("solve that depends on N only); the largest arrays leave the cache and cost more per point-sample.")
+
+    out("")
+    out("### CLI start-up (wall clock, subprocess)")
+    out("")
+    exe = [sys.executable, "-m", "ibvsplan.cli.main"]
+    med, best = wall(exe + ["--help"])
+    out(f"- `ibvsplan --help`: median {med:.3f} s, best {best:.3f} s (target < 0.3 s)")
+    with tempfile.TemporaryDirectory() as d:
+        g = Path(d) / "geometry.yaml"
+        save_geometry(sc.geometry(), g)
+        med, best = wall(exe + ["plan", "--geometry", str(g), "-o", str(Path(d) / "plan.csv")])
+        out(f"- `ibvsplan plan --geometry geometry.yaml -o plan.csv` (m = 8, N = 101): median {med:.3f} s, best {best:.3f} s")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.write is not None:
+        section = "## Planner\n\n`python benchmarks/bench_plan.py --write docs/benchmarks.md`\n\n" + text
+        old = args.write.read_text() if args.write.exists() else "# Benchmarks\n"
+        pat = re.compile(r"^## Planner\n.*?(?=^## |\Z)", re.S | re.M)
+        new = pat.sub(lambda _m: section + "\n", old) if pat.search(old) else old.rstrip("\n") + "\n\n" + section
+        args.write.write_text(new)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,47 @@
+"""Options shared by `estimate` and `plan` for the image front end (owned by the estimation stage).
+
+Only click may be imported at module level (CLI start-up time).  Every keyword added here is
+accepted by ``ibvsplan.pipeline.geometry_from_inputs`` (see ``ESTIMATION_OPTION_DEFAULTS`` there):
+camera, focal, principal_point, features, matches, roi, mask, points, homography_solution,
+undistorted_output, ransac_px.
+"""
+
+from __future__ import annotations
+
+import click
+
+
+def estimation_options(f):
+    """Decorator adding --camera, --focal, --principal-point, --features, --matches, --roi, --mask,
+    --points, --homography-solution, --undistorted-output, --ransac-px."""
+    opts = [
+        click.option("--camera", type=click.Path(dir_okay=False), default=None, metavar="FILE",
+                     help="Calibration: ROS camera_info YAML, OpenCV FileStorage YAML/XML (camera_matrix, "
+                          "distortion_coefficients) or ViSP camera.xml.  Default: a bag's CameraInfo, else "
+                          "self-calibrate the focal length from the two views (coarse guess if that fails)."),
+        click.option("--focal", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="PX",
+                     help="Focal length in pixels (overrides the calibration's fx, fy)."),
+        click.option("--principal-point", default=None, metavar="U,V",
+                     help="Principal point in pixels (OpenCV origin). [default: calibration, else the image centre]"),
+        click.option("--features", default="sift", show_default=True, metavar="KIND",
+                     help="sift | orb | chessboard:COLSxROWS (inner corners, e.g. chessboard:9x6) | "
+                          "aruco:DICT (e.g. aruco:DICT_4X4_50) | apriltag:FAMILY (e.g. apriltag:36h11)."),
+        click.option("--matches", type=click.Path(dir_okay=False), default=None, metavar="FILE",
+                     help="CSV of correspondences (header u0,v0,u1,v1[,id]; raw pixels); skips detection."),
+        click.option("--roi", multiple=True, metavar="X,Y,W,H",
+                     help="Region of interest (pixels) for detection; once = both images, twice = initial then goal."),
+        click.option("--mask", multiple=True, type=click.Path(dir_okay=False), metavar="FILE",
+                     help="Mask image (non-zero = use) for detection; once = both images, twice = initial then goal."),
+        click.option("--points", default="12", show_default=True, metavar="N|all",
+                     help="Number of well-spread inlier points to plan for, or 'all'."),
+        click.option("--homography-solution", default="auto", show_default=True, metavar="auto|1|2",
+                     help="Planar scenes: which of the two valid homography decompositions to use "
+                          "(auto = 1 = the goal camera faces the plane most directly; see the report)."),
+        click.option("--undistorted-output", is_flag=True, default=False,
+                     help="With lens distortion: write plans in undistorted pixels instead of raw (re-distorted) pixels."),
+        click.option("--ransac-px", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="PX",
+                     help="RANSAC inlier threshold in pixels. [default: 1.5; 3 for targets]"),
+    ]
+    for o in reversed(opts):
+        f = o(f)
+    return f

@@ -1,0 +1,127 @@
+"""``ibvsplan batch``: one plan per bag, a summary table, make-like skipping, sharding."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from ._bag_options import BAG_OPTION_NAMES, bag_options
+from ._common import info, run
+from ._estimation_options import estimation_options
+
+PLAN_OPTS = ("algorithm", "samples", "margin", "duration", "select_point")
+BATCH_OWN = ("bags", "out_dir", "jobs", "keep_going", "force", "shard", "quiet", "write_bag") + PLAN_OPTS
+ALGORITHM_NAMES = ("a", "b", "c", "cmin")
+
+
+@click.command(
+    "batch",
+    context_settings={"help_option_names": ["-h", "--help"]},
+    epilog="""\b
+Examples:
+  ibvsplan batch runs/*.bag --out-dir plans --jobs 2
+  ibvsplan batch runs/ --out-dir plans --topic /camera/image_raw --goal-time 4.5
+  # Slurm array job, task K of 8:
+  ibvsplan batch runs/*.bag --out-dir plans --shard $SLURM_ARRAY_TASK_ID/8 -q
+""",
+)
+@click.argument("bags", nargs=-1, required=True, metavar="BAG...")
+@click.option("--out-dir", "-o", required=True, metavar="DIR", help="Folder for BAGNAME.csv, BAGNAME.yaml and summary.csv (created).")
+@click.option("--jobs", "-j", type=click.IntRange(min=1), default=1, show_default=True, help="Worker processes.")
+@click.option(
+    "--keep-going/--stop-on-error",
+    "-k",
+    default=True,
+    show_default=True,
+    help="Go on past a failing bag (it is reported in summary.csv), or stop at the first failure.",
+)
+@click.option("--force", is_flag=True, help="Redo bags whose outputs are newer than the bag (skipped otherwise, like make).")
+@click.option(
+    "--shard",
+    metavar="K/N",
+    default=None,
+    help="Process only shard K of N (0-based): the sorted inputs i with i % N == K. "
+    "The summary is then DIR/summary-K-of-N.csv.",
+)
+@click.option(
+    "--write-bag",
+    is_flag=True,
+    help="Also write a copy of each bag with its plan on /ibvsplan/plan (ibvsplan_msgs/msg/ImagePointPlan): "
+    "DIR/BAGNAME.plan.bag (ROS1) or DIR/BAGNAME_plan/ (ROS2).",
+)
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar and no per-bag messages on stderr.")
+@click.option("--algorithm", "-a", type=click.Choice(ALGORITHM_NAMES), default=None,
+              help="Planning algorithm, as in `ibvsplan plan`. [default: cmin]")
+@click.option("--samples", "-n", type=click.IntRange(min=2), default=None, help="Samples of tau, as in `ibvsplan plan`. [default: 101]")
+@click.option("--margin", default=None, metavar="PX|L,R,T,B", help="FOV safety margin in px, as in `ibvsplan plan`. [default: 20]")
+@click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="S",
+              help="Time each plan over S seconds (adds a t column), as in `ibvsplan plan`.")
+@click.option("--select-point", default=None, metavar="I", help="Algorithm b: the point on a straight image line.")
+@bag_options
+@estimation_options
+def batch(**kw) -> None:
+    """Plan for many ROS bags: one DIR/BAGNAME.csv and .yaml per bag, plus DIR/summary.csv.
+
+    Each BAG is a ROS1 .bag, a ROS2 bag folder or a lone .db3/.mcap; a folder that is not
+    a bag stands for the bags inside it.  Bag and estimation options apply to every bag.
+    DIR/summary.csv has one row per bag, sorted by path, with status ok, error or skipped:
+
+    \b
+      bag,status,inliers,visible,min_clearance_px,endpoint_residual_px,error
+
+    A progress bar is shown on a terminal (stderr), nothing with -q.
+
+    Exit code 0 when every bag is ok or skipped, 1 when any bag failed (the others are
+    still processed and written), 2 for a usage error, 3 when DIR cannot be created.
+    """
+    run(lambda: _batch(kw))
+
+
+def _batch(kw: dict) -> None:
+    from ibvsplan.batch import run_batch
+
+    plan_opts = {k: kw[k] for k in PLAN_OPTS if kw[k] is not None}
+    input_opts = {k: v for k, v in kw.items() if k not in BATCH_OWN}
+    for k in BAG_OPTION_NAMES:
+        input_opts.setdefault(k, None)
+    quiet = kw["quiet"]
+    show_bar = not quiet and sys.stderr.isatty()
+    errors: list[str] = []
+
+    def on_result(row: dict) -> None:
+        if row["status"] == "error":
+            errors.append(f"{row['bag']}: {row.get('error', '')}")
+            if not quiet and not show_bar:
+                info(f"failed: {row['bag']}: {row.get('error', '')}")
+
+    from ibvsplan.batch import expand_inputs, parse_shard, shard_inputs
+
+    try:
+        n = len(shard_inputs(expand_inputs(kw["bags"]), parse_shard(kw["shard"])))
+    except Exception:  # noqa: BLE001 - run_batch reports it properly below
+        n = 0
+    if show_bar and n:
+        with click.progressbar(length=n, label="planning", file=sys.stderr, show_pos=True, item_show_func=lambda r: r) as bar:
+            last = {"bag": ""}
+
+            def tick(row: dict) -> None:
+                on_result(row)
+                last["bag"] = row["bag"]
+                bar.update(1, row["bag"][-40:])
+
+            res = run_batch(
+                kw["bags"], kw["out_dir"], jobs=kw["jobs"], keep_going=kw["keep_going"], force=kw["force"],
+                shard=kw["shard"], input_opts=input_opts, plan_opts=plan_opts, on_result=tick, write_bag=kw["write_bag"],
+            )
+        for e in errors:
+            info(f"failed: {e}")
+    else:
+        res = run_batch(
+            kw["bags"], kw["out_dir"], jobs=kw["jobs"], keep_going=kw["keep_going"], force=kw["force"],
+            shard=kw["shard"], input_opts=input_opts, plan_opts=plan_opts, on_result=on_result, write_bag=kw["write_bag"],
+        )
+    c = res.counts
+    if not quiet:
+        info(f"batch: {c['ok']} ok, {c['error']} failed, {c['skipped']} skipped -> {res.summary_path}")
+    sys.exit(res.exit_code)

@@ -1,0 +1,54 @@
+"""``ibvsplan estimate``: two images (or one bag) -> geometry file (G, g, depths up to scale + report)."""
+
+from __future__ import annotations
+
+import click
+
+from ._bag_options import bag_options
+from ._common import info, run, warn
+from ._estimation_options import estimation_options
+
+
+@click.command("estimate")
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(allow_dash=False))
+@click.option("--output", "-o", required=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Geometry YAML to write ('-' = stdout).")
+@estimation_options
+@bag_options
+def estimate(inputs, output, **opts):
+    """Estimate G, g and depths (up to one scale) from INITIAL GOAL images, or one bag.
+
+    Matches features (or target corners), calibrates (file, bag CameraInfo, options,
+    or focal self-calibration), estimates the two-view geometry and keeps a
+    well-spread subset of inliers.  Writes the geometry file read by
+    `ibvsplan plan --geometry`, with the K used and the estimation report as
+    metadata.  The report summary and warnings go to stderr.  Nothing is written
+    on error (exit 3: bad input file, 5: estimation failed, 6: bag error).
+
+    \b
+    Example:
+      ibvsplan estimate initial.png goal.png -o geometry.yaml
+      ibvsplan estimate a.png b.png --camera calib.yaml --features chessboard:9x6 -o geometry.yaml
+      ibvsplan estimate run.bag --initial-index 0 --goal-index -1 -o geometry.yaml
+    """
+
+    def work():
+        from ibvsplan.io.geometry_file import save_geometry
+        from ibvsplan.pipeline import geometry_from_inputs
+
+        if len(inputs) not in (1, 2):
+            raise click.UsageError(f"give INITIAL GOAL (two images) or one bag, got {len(inputs)} inputs")
+        geom, report = geometry_from_inputs(list(inputs), **opts)
+        save_geometry(geom, output)
+        for w in report.get("warnings", []):
+            warn(w)
+        info(_summary(report))
+
+    run(work)
+
+
+def _summary(r: dict) -> str:
+    s = (f"estimate: {r['features']}, {r['matches']} matches, {r['inliers']} inliers ({r['model']}), "
+         f"{r['points']} points; theta {r['theta_deg']:.1f} deg; residual median {r['residual_median_px']:.2f} px; "
+         f"f {r['focal_px']:.1f} px ({r['focal_source']})")
+    return s

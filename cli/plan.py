@@ -1,0 +1,88 @@
+"""``ibvsplan plan``: geometry (file, image pair or bag) -> planned image-point paths (CSV/YAML).
+
+Only click (and cli._common) at module level: planning from a geometry file must not import cv2,
+pycolmap, scipy.optimize or rosbags.
+"""
+
+from __future__ import annotations
+
+import click
+
+from ._bag_options import bag_options
+from ._common import info, run, warn
+from ._estimation_options import estimation_options
+
+ALGORITHM_NAMES = ("a", "b", "c", "cmin")
+
+
+def summary_line(plan) -> str:
+    """One stderr line: algorithm, visible or not, min FOV clearance, endpoint residual."""
+    clear = plan.min_clearance_px
+    clear = 0.0 if abs(clear) < 5e-3 else clear
+    return (
+        f"plan: algorithm {plan.algorithm}, {plan.T} samples x {plan.m} points, "
+        f"{'visible' if plan.visible else 'NOT visible'}, min FOV clearance {clear:.2f} px, "
+        f"endpoint residual {plan.endpoint_residual_px:.3f} px"
+    )
+
+
+@click.command("plan")
+@click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False, allow_dash=False))
+@click.option("--geometry", "geometry_path", type=click.Path(dir_okay=False, allow_dash=True),
+              help="Geometry YAML (p0, p1, Z0, Z1, G, g, image_size[, fov]); '-' = stdin.  "
+                   "Without it, INPUTS (two images or one bag) are estimated first.")
+@click.option("--algorithm", "-a", type=click.Choice(ALGORITHM_NAMES), default="cmin", show_default=True,
+              help="a: straight camera line (eq. 5); b: straight image line for one point (eq. 6); "
+                   "c: the paper's algorithm C; cmin: continuous minimal visibility correction.")
+@click.option("--samples", "-n", type=click.IntRange(min=2), default=101, show_default=True,
+              help="Number of tau samples (including tau = 0 and 1).")
+@click.option("--margin", default=None, metavar="PX|L,R,T,B",
+              help="Safety margin inside the FOV, one value or left,right,top,bottom px (paper: 100,100,100,50); 0 = none.  [default: 20]")
+@click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="S",
+              help="Time the plan over S seconds (quintic profile, zero velocity at both ends); adds a t column.")
+@click.option("--select-point", default=None, metavar="I",
+              help="Algorithm b: the point moved on a straight image line (index or id; default: nearest the centroid).")
+@click.option("--output", "-o", required=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Output: *.csv, *.yaml, or - (CSV on stdout).")
+@estimation_options
+@bag_options
+def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_point, output, **input_opts):
+    """Plan image-point paths from a geometry file, two images or a bag.
+
+    Writes one row per point per sample (CSV) or the data plus metadata (YAML);
+    a one-line summary and any warnings go to stderr.
+
+    \b
+    Example:
+      ibvsplan plan --geometry geometry.yaml -o plan.csv
+      ibvsplan plan --geometry geometry.yaml --algorithm c --margin 100,100,100,50 -o plan.yaml
+      ibvsplan plan --geometry geometry.yaml --duration 10 -o - | head
+    """
+
+    def work():
+        from ibvsplan.io.plan_file import plan_format
+
+        if geometry_path is not None and inputs:
+            raise click.UsageError("give either --geometry FILE or INPUTS (two images or one bag), not both")
+        if geometry_path is None and not inputs:
+            raise click.UsageError("give --geometry FILE, or INPUTS (two images or one bag)")
+        plan_format(output)  # unknown suffix -> error before any work
+        if geometry_path is not None:
+            from ibvsplan.io.geometry_file import load_geometry
+
+            geom = load_geometry(geometry_path)
+        else:
+            from ibvsplan.pipeline import geometry_from_inputs
+
+            geom, _report = geometry_from_inputs(list(inputs), **input_opts)
+        from ibvsplan.core.planner import plan as make_plan
+        from ibvsplan.io.plan_file import write_plan
+
+        p = make_plan(geom, algorithm=algorithm, samples=samples, margin=margin, duration=duration,
+                      select_point=select_point)
+        write_plan(p, output)
+        for w in p.warnings:
+            warn(w)
+        info(summary_line(p))
+
+    run(work)

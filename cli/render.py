@@ -1,0 +1,118 @@
+"""``ibvsplan render``: draw a plan (image paths over the goal image; camera path when K is known).
+
+Only click (and cli._common) at module level; cv2 and numpy are imported inside the command.
+"""
+
+from __future__ import annotations
+
+import click
+
+from ._common import info, run, warn
+
+
+def _parse_size(text: str):  # noqa: ANN202
+    from ibvsplan.errors import InputError
+
+    try:
+        w, h = (int(s) for s in text.lower().replace(" ", "").split("x"))
+    except ValueError:
+        raise InputError(f"--size {text!r} is not WxH", hint="e.g. --size 640x480") from None
+    if w < 2 or h < 2:
+        raise InputError(f"--size {text!r} must be at least 2x2 pixels")
+    return w, h
+
+
+@click.command("render")
+@click.argument("plan_path", metavar="PLAN", type=click.Path(dir_okay=False))
+@click.option("--output", "-o", type=click.Path(dir_okay=False, allow_dash=True), default=None,
+              help="Output PNG ('-' = stdout).  Default: PLAN with the suffix .png.")
+@click.option("--image", "image_path", type=click.Path(dir_okay=False), default=None,
+              help="Goal image drawn (faded) under the paths; also gives the image size of a CSV plan.")
+@click.option("--geometry", "geometry_path", type=click.Path(dir_okay=False), default=None,
+              help="Geometry YAML whose K is used for the camera-path panel (a YAML plan may carry K itself).")
+@click.option("--size", "size_text", default=None, metavar="WxH",
+              help="Image size of a CSV plan (CSV files carry no image size), e.g. 640x480.")
+@click.option("--zeta", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="The true scale of the plan's depths/translation, if known: camera lengths are then drawn in cm "
+                   "(default: zeta units).")
+def render(plan_path, output, image_path, geometry_path, size_text, zeta):
+    """Draw PLAN (a YAML or CSV file written by `ibvsplan plan`): every point's
+    image path over the goal image (or a blank canvas of the image size) with the
+    full and the margin-reduced FOV, start (green circles) and goal (red crosses),
+    like the paper's Fig. 6a/7a; next to it, when K is known (YAML plan with K,
+    or --geometry) and the plan has G(tau), g(tau) (YAML), the camera-centre path
+    in frame 0 with camera frames at tau = 0, 0.2, .., 1 (Fig. 6b/7b).
+
+    \b
+    Example:
+      ibvsplan render plan.yaml -o plan.png
+      ibvsplan render plan.yaml --image goal.png --geometry geometry.yaml
+      ibvsplan render plan.csv --size 640x480
+    """
+
+    def work():
+        import dataclasses
+        from pathlib import Path
+
+        import numpy as np
+
+        from ibvsplan.errors import InputError
+        from ibvsplan.io.plan_file import plan_format, read_plan
+        from ibvsplan.types import FOV
+
+        if not Path(plan_path).is_file():
+            raise InputError("plan file not found", where=plan_path, hint="check the path")
+        fmt = plan_format(plan_path)
+        out = output if output is not None else str(Path(plan_path).with_suffix(".png"))
+        if out != "-" and Path(out).suffix.lower() != ".png":
+            raise InputError(f"output {out!r} must end in .png", hint="e.g. -o plan.png")
+        size = _parse_size(size_text) if size_text is not None else None
+        if fmt == "csv" and size is None and image_path is None:
+            raise InputError("a CSV plan carries no image size", where=plan_path,
+                             hint="give --size WxH or --image GOAL.png (or render the YAML plan)")
+        plan = read_plan(plan_path)
+        background = None
+        if image_path is not None:
+            from ibvsplan.io.images import read_gray
+
+            background = read_gray(image_path, "goal image")
+            img_size = (int(background.shape[1]), int(background.shape[0]))
+            if size is None:
+                size = img_size
+            elif size != img_size:
+                warn(f"--size {size[0]}x{size[1]} differs from the image {img_size[0]}x{img_size[1]}: image resized")
+        if fmt == "csv":
+            full = FOV.from_image_size(*size)
+            plan = dataclasses.replace(plan, image_size=size, fov_full=full, fov=full, warnings=())
+        elif size is not None and tuple(size) != tuple(plan.image_size):
+            warn(f"image size {size[0]}x{size[1]} differs from the plan's {plan.image_size[0]}x{plan.image_size[1]}; "
+                 "drawing at the plan's size")
+        K = plan.info.get("K")
+        if geometry_path is not None:
+            from ibvsplan.io.geometry_file import load_geometry
+
+            gK = load_geometry(geometry_path).K
+            if gK is None:
+                warn(f"{geometry_path} has no K: no camera-path panel")
+            else:
+                K = gK
+        if K is not None and fmt == "csv":
+            warn("a CSV plan has no G(tau), g(tau): no camera-path panel (render the YAML plan for it)")
+            K = None
+        from ibvsplan.viz import figures as fg
+
+        X0 = None
+        if K is not None:
+            K = np.asarray(K, float)
+            ph = np.column_stack([plan.p_px[0], np.ones(plan.m)])
+            X0 = (np.linalg.inv(K) @ ph.T).T * plan.Z_rel[0][:, None]
+            if zeta is not None:
+                X0 = X0 / zeta
+                plan = dataclasses.replace(plan, g_0_from_tau=plan.g_0_from_tau / zeta)
+        img = fg.plan_figure(plan, K=K, background=background, X_obj_0=X0, units="m" if zeta is not None else "zeta")
+        fg.save_png(out, img)
+        if out != "-":
+            info(f"render: {plan.algorithm} plan, {plan.T} samples x {plan.m} points, "
+                 f"{'with' if K is not None else 'without'} camera path -> {out} ({img.shape[1]}x{img.shape[0]})")
+
+    run(work)

@@ -1,0 +1,144 @@
+#!/usr/bin/env python3
+"""Make the project's own small sample bags (and one image pair) from synthetic textured views.
+
+    python datasets/make_datasets.py [--out datasets] [--frames 4] [--size 320x240] [--force]
+
+Deterministic: the same arguments give the same pixels, timestamps and calibration.
+The scene is ``ibvsplan.synthetic_images`` "two_plane" (a textured plate, a block
+8 cm in front of it, a backdrop) seen along the "general" motion (a few degrees of
+rotation about every axis plus ~20 cm of translation), with the camera moving linearly
+from the initial to the goal pose over ``--frames`` frames at 10 Hz.
+
+Written (names are what `ibvsplan batch` and datasets/Makefile.example use):
+
+====================================  =========================================================
+``bags/synth_ros1.bag``               ROS1: /camera/image_raw (Image mono8),
+                                      /camera/image_raw/compressed (PNG), /camera/camera_info
+``bags/synth_sqlite3/``               ROS2 sqlite3: /camera/image_raw (Image rgb8, padded rows),
+                                      /camera/image_raw/compressed (JPEG, format
+                                      "rgb8; jpeg compressed bgr8"), /camera/camera_info
+``bags/synth_mcap/``                  ROS2 mcap: /camera/image_raw (Image bayer_rggb8) and an
+                                      *uncalibrated* CameraInfo (K = 0): the estimation
+                                      self-calibrates
+``pairs/synth_initial.png``, ``_goal.png``  the first and last frame as PNG files
+``truth.yaml``                        K, the image size, the frame poses cMo (object -> camera)
+====================================  =========================================================
+
+They are generated, not committed (``datasets/.gitignore``): binary bags would grow the
+git history at every change of the renderer, and generation takes a few seconds.
+Bad bags (truncated, empty, wrong topic types, QOI, one frame) are made by the tests in
+their tmp_path, not here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+T0_NS = 1_700_000_000 * 10**9
+DT_NS = 10**8  # 10 Hz
+
+
+def render_sequence(frames: int, size: tuple[int, int]):
+    """(list of gray uint8 frames, K, list of cMo) along the 'general' motion of the 'two_plane' scene."""
+    from ibvsplan.synthetic import look_at
+    from ibvsplan.synthetic_images import MOTIONS, SCENES, render_view
+
+    W, H = size
+    f = 1.1 * max(W, H)
+    K = np.array([[f, 0, (W - 1) / 2.0 + 3.0], [0, f, (H - 1) / 2.0 - 2.0], [0, 0, 1.0]])
+    planes = SCENES["two_plane"]()
+    (e0, t0, r0), (e1, t1, r1) = MOTIONS["general"]
+    imgs, poses = [], []
+    for s in np.linspace(0.0, 1.0, frames):
+        eye = (1 - s) * np.asarray(e0) + s * np.asarray(e1)
+        tgt = (1 - s) * np.asarray(t0) + s * np.asarray(t1)
+        cMo = look_at(eye, tgt, roll_rad=np.radians((1 - s) * r0 + s * r1))
+        img, _z = render_view(K, cMo, size, planes, None, tex_n=1024)
+        imgs.append(img)
+        poses.append(cMo)
+    return imgs, K, poses
+
+
+def bayer_rggb(gray: np.ndarray) -> np.ndarray:
+    """A gray scene seen through an RGGB mosaic (all channels equal): the mosaic is the image itself."""
+    return np.ascontiguousarray(gray)
+
+
+def write_all(out: Path, frames: int, size: tuple[int, int], force: bool) -> list[Path]:
+    import cv2
+
+    from ibvsplan.io.atomic import write_bytes_atomic, write_text_atomic
+    from ibvsplan.io.bag_writer import BagWriter
+    from ibvsplan.io.yamlio import dump_yaml
+
+    imgs, K, poses = render_sequence(frames, size)
+    W, H = size
+    bags = out / "bags"
+    pairs = out / "pairs"
+    bags.mkdir(parents=True, exist_ok=True)
+    pairs.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    def fresh(p: Path) -> Path:
+        if p.exists():
+            if not force:
+                raise SystemExit(f"error: {p} exists (use --force to rewrite it)")
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+        written.append(p)
+        return p
+
+    with BagWriter(fresh(bags / "synth_ros1.bag"), "ros1") as w:
+        for i, g in enumerate(imgs):
+            t = T0_NS + i * DT_NS
+            w.image("/camera/image_raw", t, g, "mono8")
+            w.compressed("/camera/image_raw/compressed", t, cv2.imencode(".png", g)[1], "png")
+            w.camera_info("/camera/camera_info", t, K, size)
+    with BagWriter(fresh(bags / "synth_sqlite3"), "sqlite3") as w:
+        for i, g in enumerate(imgs):
+            t = T0_NS + i * DT_NS
+            rgb = np.dstack([g, g, g])
+            w.image("/camera/image_raw", t, rgb, "rgb8", pad=8)
+            ok, jpg = cv2.imencode(".jpg", rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, 90])
+            w.compressed("/camera/image_raw/compressed", t, jpg, "rgb8; jpeg compressed bgr8")
+            w.camera_info("/camera/camera_info", t, K, size)
+    with BagWriter(fresh(bags / "synth_mcap"), "mcap") as w:
+        for i, g in enumerate(imgs):
+            t = T0_NS + i * DT_NS
+            w.image("/camera/image_raw", t, bayer_rggb(g), "bayer_rggb8")
+            w.camera_info("/camera/camera_info", t, None, size)  # uncalibrated: K = 0
+    for name, g in (("synth_initial.png", imgs[0]), ("synth_goal.png", imgs[-1])):
+        p = fresh(pairs / name)
+        write_bytes_atomic(p, cv2.imencode(".png", g)[1].tobytes())
+    truth = {
+        "note": "synthetic ground truth of datasets/bags/* (frame i at t = 1700000000 + 0.1 i s)",
+        "image_size": [W, H],
+        "K": K,
+        "cMo": [np.round(c, 12) for c in poses],
+    }
+    p = fresh(out / "truth.yaml")
+    write_text_atomic(p, dump_yaml(truth))
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parent), help="output folder [datasets/]")
+    ap.add_argument("--frames", type=int, default=4, help="frames per bag [4]")
+    ap.add_argument("--size", default="320x240", help="WxH [320x240]")
+    ap.add_argument("--force", action="store_true", help="rewrite existing outputs")
+    a = ap.parse_args(argv)
+    w, h = (int(v) for v in a.size.lower().split("x"))
+    if a.frames < 2:
+        ap.error("--frames must be >= 2")
+    for p in write_all(Path(a.out), a.frames, (w, h), a.force):
+        print(p, file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,404 @@
+"""Many bags -> one plan per bag, plus ``summary.csv`` (the engine behind ``ibvsplan batch``).
+
+Per bag ``B`` (name ``N`` = the file or folder name without ``.bag``/``.db3``/``.mcap``):
+
+* work: ``ibvsplan.pipeline.geometry_from_inputs([B], **input_opts)`` ->
+  ``ibvsplan.core.planner.plan(geometry, **plan_opts)`` ->
+  ``ibvsplan.io.plan_file.write_plan`` to ``DIR/N.csv`` and ``DIR/N.yaml`` (each atomic);
+* optionally (``write_bag``) a copy of the bag with the plan added on ``/ibvsplan/plan``
+  (``DIR/N.plan.bag`` or ``DIR/N_plan/``; message type in :mod:`ibvsplan.io.bag_writer`);
+* skipped like make when all outputs exist and are newer than the bag (for a ROS2
+  bag folder: than every file in it); ``force=True`` redoes it;
+* a failing bag leaves no outputs (stale ones from an earlier run are removed), its
+  error goes into the summary, and the batch goes on (``keep_going=False`` stops
+  at the first failure; the bags not run are reported as errors "not run").
+
+``DIR/summary.csv`` (``DIR/summary-K-of-N.csv`` for shard K/N, so array jobs
+never overwrite each other's summary) has one row per bag, sorted by the bag path,
+columns :data:`SUMMARY_COLUMNS`; ``status`` is ``ok``, ``error`` or ``skipped``
+(metrics of a skipped bag are carried over from the previous summary when it has them).
+
+Sharding ``K/N`` (0 <= K < N): inputs are sorted by path and input ``i`` belongs to
+shard ``i % N == K``, so N independent jobs (Slurm array, Kubernetes indexed job,
+``make -j``) partition any input list without a scheduler of ours.
+
+``jobs > 1`` uses a ``multiprocessing`` *spawn* pool: every worker imports the
+heavy libraries itself and runs single-threaded OpenCV/BLAS (no oversubscription).
+
+This module imports only the standard library at import time.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+from .errors import EXIT_BATCH_FAILED, EXIT_OK, IbvsplanError, InputError
+
+__all__ = [
+    "SUMMARY_COLUMNS",
+    "BatchResult",
+    "bag_name",
+    "expand_inputs",
+    "parse_shard",
+    "shard_inputs",
+    "outputs_for",
+    "is_up_to_date",
+    "summary_name",
+    "run_batch",
+    "process_bag",
+    "merge_summaries",
+]
+
+SUMMARY_COLUMNS = ("bag", "status", "inliers", "visible", "min_clearance_px", "endpoint_residual_px", "error")
+_BAG_SUFFIXES = (".bag", ".db3", ".mcap")
+
+
+@dataclass
+class BatchResult:
+    rows: list[dict[str, Any]]
+    summary_path: Path
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def exit_code(self) -> int:
+        """0 when no bag failed (ok or skipped), 1 (EXIT_BATCH_FAILED) otherwise."""
+        return EXIT_BATCH_FAILED if self.counts.get("error", 0) else EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------
+# inputs
+
+
+def bag_name(path: "str | os.PathLike[str]") -> str:
+    """Output base name of a bag: ``runs/a.bag`` -> ``a``, ``b_db3/`` -> ``b_db3``, ``c.mcap`` -> ``c``."""
+    p = Path(os.path.normpath(str(path)))
+    return p.stem if p.suffix in _BAG_SUFFIXES else p.name
+
+
+def _looks_like_bag(p: Path) -> bool:
+    if p.suffix in _BAG_SUFFIXES and (p.is_file() or p.is_dir()):
+        return True
+    return p.is_dir() and ((p / "metadata.yaml").is_file() or any(p.glob("*.db3")) or any(p.glob("*.mcap")))
+
+
+def expand_inputs(inputs: Iterable["str | os.PathLike[str]"]) -> list[str]:
+    """The bags to process, sorted, without duplicates.
+
+    A folder that is not itself a ROS2 bag stands for the bags directly inside it.
+    Paths that do not exist are kept (they are reported as errors, not silently dropped).
+    """
+    out: set[str] = set()
+    for x in inputs:
+        p = Path(x)
+        if p.is_dir() and not _looks_like_bag(p):
+            found = [c for c in sorted(p.iterdir()) if not c.name.startswith(".") and _looks_like_bag(c)]
+            if not found:
+                out.add(os.path.normpath(str(p)))  # reported as "not a bag" by the worker
+            out.update(os.path.normpath(str(c)) for c in found)
+        else:
+            out.add(os.path.normpath(str(p)))
+    return sorted(out)
+
+
+def parse_shard(spec: "str | tuple[int, int] | None") -> tuple[int, int] | None:
+    """``"K/N"`` -> (K, N) with 0 <= K < N; None stays None."""
+    if spec is None:
+        return None
+    if isinstance(spec, tuple):
+        k, n = spec
+    else:
+        try:
+            ks, ns = str(spec).split("/")
+            k, n = int(ks), int(ns)
+        except ValueError:
+            raise InputError(f"shard {spec!r} is not K/N", hint="e.g. --shard 0/4 (shards 0..3 of 4)") from None
+    if n < 1 or not 0 <= k < n:
+        raise InputError(f"shard {k}/{n} is out of range", hint=f"K must be 0..N-1 (N = {n})")
+    return int(k), int(n)
+
+
+def shard_inputs(inputs: Sequence[str], shard: tuple[int, int] | None) -> list[str]:
+    """Inputs of shard (K, N): sorted inputs ``i`` with ``i % N == K``."""
+    s = sorted(inputs)
+    if shard is None:
+        return s
+    k, n = shard
+    return [x for i, x in enumerate(s) if i % n == k]
+
+
+def outputs_for(bag: str, out_dir: "str | os.PathLike[str]", write_bag: bool = False) -> tuple[Path, ...]:
+    """``(DIR/N.csv, DIR/N.yaml)``, plus the plan bag ``DIR/N.plan.bag`` (ROS1) or ``DIR/N_plan/``
+    (ROS2, same storage as the input) when ``write_bag``."""
+    name = bag_name(bag)
+    d = Path(out_dir)
+    outs: tuple[Path, ...] = (d / f"{name}.csv", d / f"{name}.yaml")
+    if write_bag:
+        outs += (d / (f"{name}.plan.bag" if Path(bag).suffix == ".bag" else f"{name}_plan"),)
+    return outs
+
+
+def _bag_mtime(bag: Path) -> float:
+    if bag.is_dir():
+        times = [f.stat().st_mtime for f in bag.iterdir() if f.is_file()]
+        return max(times, default=bag.stat().st_mtime)
+    return bag.stat().st_mtime
+
+
+def is_up_to_date(bag: str, outputs: Sequence[Path]) -> bool:
+    """True when every output exists and is at least as new as the bag (make's rule)."""
+    b = Path(bag)
+    try:
+        t_bag = _bag_mtime(b)
+        return all(o.exists() and _bag_mtime(o) >= t_bag for o in outputs)
+    except OSError:
+        return False
+
+
+def summary_name(shard: tuple[int, int] | None) -> str:
+    return "summary.csv" if shard is None else f"summary-{shard[0]}-of-{shard[1]}.csv"
+
+
+# ---------------------------------------------------------------------------------------------
+# per-bag work (runs in the worker process)
+
+
+def _find_inliers(report: Any) -> Any:
+    """The inlier count from an estimation report (looks for a few likely keys, nested)."""
+    if not isinstance(report, dict):
+        return ""
+    for k in ("inliers", "n_inliers", "num_inliers", "inlier_count"):
+        if k in report and isinstance(report[k], (int, float)) and not isinstance(report[k], bool):
+            return int(report[k])
+    for v in report.values():
+        if isinstance(v, dict):
+            r = _find_inliers(v)
+            if r != "":
+                return r
+    return ""
+
+
+def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write_bag: bool = False) -> dict[str, Any]:
+    """Plan for one bag and write ``DIR/N.csv`` and ``DIR/N.yaml``; returns the metrics of a summary row.
+
+    ``write_bag``: also a copy of the bag with the plan on ``/ibvsplan/plan``
+    (``ibvsplan.io.bag_writer.copy_bag_with_plan``), stamped with the goal frame's time.
+
+    Raises IbvsplanError subclasses on failure.
+    """
+    from .core.planner import plan as plan_fn
+    from .io.plan_file import write_plan
+    from .pipeline import geometry_from_inputs
+
+    if not Path(bag).exists():
+        raise InputError("bag not found", where=bag, hint="check the path")
+    if not _looks_like_bag(Path(bag)):
+        raise InputError("not a bag (ROS1 .bag, ROS2 folder, .db3 or .mcap)", where=bag)
+    geometry, report = geometry_from_inputs([bag], **input_opts)
+    p = plan_fn(geometry, **plan_opts)
+    from . import pipeline
+
+    to_output = getattr(pipeline, "plan_to_output_pixels", None)  # raw (re-distorted) pixels, as `ibvsplan plan`
+    if to_output is not None:
+        p = to_output(p, geometry)
+    outs = outputs_for(bag, out_dir, write_bag)
+    write_plan(p, outs[0])
+    write_plan(p, outs[1])
+    if write_bag:
+        from .io.bag_writer import copy_bag_with_plan
+
+        stamps = (report.get("bag") or {}).get("stamps_ns") if isinstance(report, dict) else None
+        copy_bag_with_plan(bag, outs[2], p, stamp_ns=stamps[1] if stamps else None, overwrite=True)
+    return {
+        "inliers": _find_inliers(report),
+        "visible": bool(p.visible),
+        "min_clearance_px": float(p.min_clearance_px),
+        "endpoint_residual_px": float(p.endpoint_residual_px),
+    }
+
+
+def _init_worker() -> None:
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+    try:  # pragma: no cover - depends on the worker importing cv2 at all
+        import cv2
+
+        cv2.setNumThreads(1)
+    except Exception:  # noqa: BLE001
+        pass
+
+
+def _run_task(task: tuple) -> dict[str, Any]:
+    """Top-level (picklable) task runner: never raises for a bad bag; returns a summary row."""
+    bag, out_dir, input_opts, plan_opts, worker, write_bag = task
+    row: dict[str, Any] = {"bag": bag, "status": "ok"}
+    fn = worker or process_bag
+    try:
+        row.update(fn(bag, out_dir, input_opts, plan_opts, **({"write_bag": True} if write_bag else {})) or {})
+    except IbvsplanError as exc:
+        row.update(status="error", error=exc.one_line())
+    except Exception as exc:  # noqa: BLE001 - one bad bag must not stop the batch
+        row.update(status="error", error=f"internal error {exc.__class__.__name__}: {' '.join(str(exc).split())}")
+    if row["status"] == "error":
+        for o in outputs_for(bag, out_dir, write_bag):  # no stale outputs for a failed bag
+            try:
+                if o.is_dir() and not o.is_symlink():
+                    import shutil
+
+                    shutil.rmtree(o)
+                else:
+                    o.unlink()
+            except OSError:
+                pass
+    return row
+
+
+# ---------------------------------------------------------------------------------------------
+# summary
+
+
+def _fmt(v: Any) -> str:
+    if v is None or v == "":
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return f"{v:.6f}"
+    return " ".join(str(v).split())
+
+
+def format_summary(rows: Sequence[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(SUMMARY_COLUMNS)
+    for r in sorted(rows, key=lambda r: r["bag"]):
+        w.writerow([_fmt(r.get(c, "")) for c in SUMMARY_COLUMNS])
+    return buf.getvalue()
+
+
+def read_summary(path: "str | os.PathLike[str]") -> dict[str, dict[str, str]]:
+    """Rows of an existing summary keyed by bag ({} when absent or unreadable)."""
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            return {r["bag"]: r for r in csv.DictReader(f) if "bag" in r}
+    except (OSError, csv.Error, KeyError):
+        return {}
+
+
+def merge_summaries(out_dir: "str | os.PathLike[str]", dest: "str | os.PathLike[str] | None" = None) -> Path:
+    """Merge ``DIR/summary-K-of-N.csv`` of sharded runs into ``DIR/summary.csv`` (or ``dest``), sorted by bag."""
+    from .io.atomic import write_text_atomic
+
+    d = Path(out_dir)
+    rows: dict[str, dict[str, Any]] = {}
+    for f in sorted(d.glob("summary-*-of-*.csv")):
+        rows.update(read_summary(f))
+    target = Path(dest) if dest is not None else d / "summary.csv"
+    write_text_atomic(target, format_summary(list(rows.values())))
+    return target
+
+
+# ---------------------------------------------------------------------------------------------
+# driver
+
+
+def run_batch(
+    inputs: Iterable["str | os.PathLike[str]"],
+    out_dir: "str | os.PathLike[str]",
+    *,
+    jobs: int = 1,
+    keep_going: bool = True,
+    force: bool = False,
+    shard: "str | tuple[int, int] | None" = None,
+    input_opts: dict | None = None,
+    plan_opts: dict | None = None,
+    on_result: Callable[[dict[str, Any]], None] | None = None,
+    worker: Callable[..., dict] | None = None,
+    write_bag: bool = False,
+) -> BatchResult:
+    """Run the batch; see the module doc.  ``on_result`` is called once per bag (progress).
+
+    ``worker`` replaces :func:`process_bag` (must be a picklable top-level function when
+    ``jobs > 1``).  Raises InputError for a bad shard spec, an out-dir that cannot be
+    created, or two bags with the same output name.
+    """
+    shard_t = parse_shard(shard)
+    bags = shard_inputs(expand_inputs(inputs), shard_t)
+    names: dict[str, str] = {}
+    for b in bags:
+        n = bag_name(b)
+        if n in names:
+            raise InputError(
+                f"two bags would write the same outputs {n}.csv: {names[n]} and {b}",
+                hint="rename one, or run them into different --out-dir",
+            )
+        names[n] = b
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output directory ({exc.strerror})", where=str(out)) from None
+    summary_path = out / summary_name(shard_t)
+    previous = read_summary(summary_path)
+    input_opts = dict(input_opts or {})
+    plan_opts = dict(plan_opts or {})
+
+    rows: list[dict[str, Any]] = []
+    todo: list[str] = []
+    for b in bags:
+        if not force and is_up_to_date(b, outputs_for(b, out, write_bag)):
+            row = {"bag": b, "status": "skipped"}
+            old = previous.get(b)
+            if old and old.get("status") in ("ok", "skipped"):
+                row.update({c: old.get(c, "") for c in SUMMARY_COLUMNS[2:-1]})
+            rows.append(row)
+            if on_result:
+                on_result(row)
+        else:
+            todo.append(b)
+
+    tasks = [(b, str(out), input_opts, plan_opts, worker, write_bag) for b in todo]
+    done: set[str] = set()
+
+    def _take(row: dict[str, Any]) -> bool:
+        rows.append(row)
+        done.add(row["bag"])
+        if on_result:
+            on_result(row)
+        return row["status"] != "error" or keep_going
+
+    if jobs <= 1 or len(tasks) <= 1:
+        for t in tasks:
+            if not _take(_run_task(t)):
+                break
+    else:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        pool = ctx.Pool(min(jobs, len(tasks)), initializer=_init_worker)
+        finished = False
+        try:
+            for row in pool.imap_unordered(_run_task, tasks):
+                if not _take(row):
+                    break
+            else:
+                finished = True
+        finally:
+            if finished:  # let workers exit normally (SIGTERM makes pycolmap's glog print a stack trace)
+                pool.close()
+            else:
+                pool.terminate()
+            pool.join()
+    for b in todo:
+        if b not in done:
+            rows.append({"bag": b, "status": "error", "error": "not run: the batch stopped after a failure (use --keep-going)"})
+
+    from .io.atomic import write_text_atomic
+
+    write_text_atomic(summary_path, format_summary(rows))
+    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "error", "skipped")}
+    return BatchResult(rows=sorted(rows, key=lambda r: r["bag"]), summary_path=summary_path, counts=counts)

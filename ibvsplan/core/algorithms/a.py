@@ -1,0 +1,18 @@
+"""Algorithm A (paper eq. 5, after [12]): straight line for the camera centre, g(tau) = tau g."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import AlgorithmResult, PlanContext
+
+NAME = "a"
+
+
+def g_straight(ctx: PlanContext) -> np.ndarray:
+    """g^A(tau) = tau g_{0->1}, (T, 3)."""
+    return ctx.tau[:, None] * ctx.g[None, :]
+
+
+def plan_g(ctx: PlanContext) -> AlgorithmResult:
+    return AlgorithmResult(g_tau=g_straight(ctx), delta_g=np.zeros((ctx.T, 3)))

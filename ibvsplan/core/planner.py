@@ -1,0 +1,207 @@
+"""The planner: Geometry -> Plan, shared by every algorithm (paper sec. III).
+
+Steps (one place for all algorithms):
+
+1. Interpolate G on its geodesic (:mod:`.interpolation`; normalises scale/sign, refuses G not similar
+   to a rotation or turning more than 175 deg, warns from 170 deg).
+2. Field of view: ``geometry.fov`` or the whole image (pixel centres 0..W-1, 0..H-1), shrunk by the
+   margins (default ``DEFAULT_MARGIN_PX`` = 20 px per side; ``0`` = none; one value or
+   ``left,right,top,bottom``).  End points outside the *full* FOV are refused (GeometryError).  End
+   points inside the full FOV but inside the margin band: the planning FOV is relaxed just enough to
+   contain them (a plan must start and end there) and a warning says so.
+3. Sample tau (uniform, or uniform in time with a quintic profile when a duration is given).
+4. The algorithm plans g(tau) (and delta_g for c/cmin).
+5. ``w_i(tau) = G(tau)^-1 (w_i^0 - g(tau))`` (eq. 5-7).  With estimated data the model goal
+   ``G^-1 (w^0 - g)`` misses the measured goal ``w^1``; the difference is blended in with the weight
+   ``smoothstep(tau)`` = 3 tau^2 - 2 tau^3 *before* the visibility correction of c/cmin, so the plan
+   starts at (p0, Z0) and ends at (p1, Z1) exactly and c/cmin still guarantee visibility.  Its size
+   (max over points, px) is ``Plan.endpoint_residual_px``; a warning is added above
+   ``RESIDUAL_WARN_PX`` = 2 px.
+6. Split w into pixels and depth (Remark 1); depths must stay positive (PlanningError otherwise).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..errors import GeometryError, PlanningError
+from ..types import FOV, Geometry, Margins, Plan
+from .algorithms import ALGORITHMS, DEFAULT_ALGORITHM, PlanContext, clearance, model_points
+from .interpolation import interpolate_G
+from .timing import sample_tau, smoothstep
+
+__all__ = ["plan", "planning_fov", "DEFAULT_MARGIN_PX", "DEFAULT_SAMPLES", "RESIDUAL_WARN_PX", "ZETA_NOTE"]
+
+DEFAULT_MARGIN_PX = 20.0
+DEFAULT_SAMPLES = 101
+RESIDUAL_WARN_PX = 2.0
+ENDPOINT_TOL_PX = 1e-6
+ZETA_NOTE = (
+    "Z and g are known up to one unknown positive scale zeta (that of the geometry's Z0, Z1, g); "
+    "the pixel paths do not depend on zeta"
+)
+
+
+def planning_fov(geometry: Geometry, margins: Margins) -> tuple[FOV, FOV, list[str]]:
+    """(full FOV, planning FOV, warnings): check and relax for the end points (see module doc)."""
+    full = geometry.full_fov
+    reduced = full.shrink(margins)
+    ends = np.concatenate([geometry.p0_px, geometry.p1_px], axis=0)
+    m = geometry.m
+    for name, p in (("p0", geometry.p0_px), ("p1", geometry.p1_px)):
+        c = full.clearance(p)
+        if (c < -ENDPOINT_TOL_PX).any():
+            i = int(np.argmin(c))
+            raise GeometryError(
+                f"end point {name}[{i}] = ({p[i, 0]:.2f}, {p[i, 1]:.2f}) px is outside the field of view "
+                f"u [{full.u_min:g}, {full.u_max:g}], v [{full.v_min:g}, {full.v_max:g}]",
+                hint="every point must be visible in both images (check image_size / fov)",
+            )
+    warnings: list[str] = []
+    if (reduced.clearance(ends) < 0).any():
+        relaxed = FOV(
+            min(reduced.u_min, float(ends[:, 0].min())),
+            max(reduced.u_max, float(ends[:, 0].max())),
+            min(reduced.v_min, float(ends[:, 1].min())),
+            max(reduced.v_max, float(ends[:, 1].max())),
+        )
+        n_in = int((reduced.clearance(ends) < 0).sum())
+        warnings.append(
+            f"{n_in} of {2 * m} end points lie inside the {margins.as_tuple()} px safety margin: "
+            f"planning FOV relaxed to u [{relaxed.u_min:.1f}, {relaxed.u_max:.1f}], "
+            f"v [{relaxed.v_min:.1f}, {relaxed.v_max:.1f}]"
+        )
+        reduced = relaxed
+    return full, reduced, warnings
+
+
+def _resolve_point(select_point: "int | str | None", geometry: Geometry) -> int | None:
+    if select_point is None:
+        return None
+    ids = geometry.point_ids
+    if isinstance(select_point, str) and geometry.ids is not None and select_point in ids:
+        return ids.index(select_point)
+    try:
+        i = int(select_point)
+    except (TypeError, ValueError):
+        raise GeometryError(f"select point {select_point!r} is neither a point index nor a point id") from None
+    if not 0 <= i < geometry.m:
+        raise GeometryError(f"select point {i} is out of range (the geometry has {geometry.m} points, 0..{geometry.m - 1})")
+    return i
+
+
+def plan(
+    geometry: Geometry,
+    algorithm: str = DEFAULT_ALGORITHM,
+    samples: int = DEFAULT_SAMPLES,
+    margin: "None | float | str | Sequence[float] | Margins" = None,
+    duration: float | None = None,
+    select_point: "int | str | None" = None,
+) -> Plan:
+    """Plan image-point paths for ``geometry`` with ``algorithm`` (``a``, ``b``, ``c``, ``cmin``).
+
+    ``margin``: None = ``DEFAULT_MARGIN_PX`` (20 px) per side; a number; ``"L,R,T,B"``; or Margins.
+    ``duration``: seconds; samples become uniform in time with a quintic tau(t) and ``Plan.t_s`` is set.
+    ``select_point``: algorithm b's straight-line point (index in input order, or an id).
+    Raises GeometryError (invalid geometry/FOV/G) and PlanningError (a depth would become <= 0).
+    """
+    if algorithm not in ALGORITHMS:
+        raise GeometryError(f"unknown algorithm {algorithm!r}", hint="choose one of " + ", ".join(ALGORITHMS))
+    margins = Margins.parse(DEFAULT_MARGIN_PX if margin is None else margin)
+    warnings: list[str] = []
+
+    interp = interpolate_G(geometry.G_0_from_1)
+    warnings += interp.warnings
+    full, fov, w_fov = planning_fov(geometry, margins)
+    warnings += w_fov
+    s_point = _resolve_point(select_point, geometry)
+    if s_point is not None and algorithm != "b":
+        warnings.append(f"select point is used by algorithm b only (ignored for {algorithm})")
+
+    tau, t_s = sample_tau(samples, duration)
+    G_tau = interp.G(tau)
+    G_inv = interp.G_inv(tau)
+    m = geometry.m
+    ones = np.ones((m, 1))
+    w0 = geometry.Z0_rel[:, None] * np.concatenate([geometry.p0_px, ones], axis=1)
+    w1 = geometry.Z1_rel[:, None] * np.concatenate([geometry.p1_px, ones], axis=1)
+    ctx = PlanContext(
+        tau=tau, G_tau=G_tau, G_inv_tau=G_inv, w0=w0, w1=w1, g=np.asarray(geometry.g_0_from_1, float), fov=fov,
+        blend=smoothstep(tau), p0_px=geometry.p0_px, p1_px=geometry.p1_px, Z0_rel=geometry.Z0_rel,
+        Z1_rel=geometry.Z1_rel, select_point=s_point if algorithm == "b" else None,
+    )
+    res = ALGORITHMS[algorithm](ctx)
+    g_tau = np.asarray(res.g_tau, dtype=np.float64)
+    delta = np.asarray(res.delta_g, dtype=np.float64)
+
+    # eqs. 5-7 + the end-point blend (see algorithms.points_for)
+    end_model = (w0 - g_tau[-1]) @ G_inv[-1].T  # the model goal G^-1 (w0 - g(1))
+    if res.w is not None:
+        w = np.array(res.w, dtype=np.float64)
+    else:
+        w = model_points(G_inv, w0, g_tau)
+        w += ctx.blend[:, None, None] * (w1 - end_model)[None, :, :]
+    Z = w[..., 2]
+    z_scale = float(np.concatenate([geometry.Z0_rel, geometry.Z1_rel]).min())
+    bad = Z <= 1e-9 * z_scale
+    if bad.any():
+        k, i = np.argwhere(bad)[0]
+        raise PlanningError(
+            f"algorithm {algorithm} puts point {int(i)} at or behind the camera (Z = {Z[k, i]:.3g}) at tau = {tau[k]:.3f}",
+            hint=("the straight motion passes through the object" if algorithm in ("a", "b") else
+                  "the cone apex of algorithm c lies on a point (e.g. with a single point)" if algorithm == "c" else
+                  "a point is behind the camera on the straight motion")
+            + "; try another algorithm (cmin) or an intermediate goal view",
+        )
+    p = w[..., :2] / Z[..., None]
+    # Def. 3.1: exact end points (the formulas give them up to rounding)
+    p[0], Z[0] = geometry.p0_px, geometry.Z0_rel
+    p[-1], Z[-1] = geometry.p1_px, geometry.Z1_rel
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p_end = end_model[:, :2] / end_model[:, 2:3]
+    resid = np.linalg.norm(p_end - geometry.p1_px, axis=1)
+    resid_px = float(resid.max()) if np.all(np.isfinite(resid)) and np.all(end_model[:, 2] > 0) else float("inf")
+    resid_Z = float(np.abs(end_model[:, 2] / geometry.Z1_rel - 1.0).max())
+    if not np.isfinite(resid_px):
+        raise PlanningError("the model goal (G^-1 (w0 - g)) puts a point behind the camera", hint="check G, g and the depths")
+    if resid_px > RESIDUAL_WARN_PX:
+        warnings.append(
+            f"model end point misses the measured goal by up to {resid_px:.2f} px (point {int(np.argmax(resid))}); "
+            "blended in smoothly, but G, g or the depths are inaccurate"
+        )
+
+    info: dict[str, Any] = {
+        "theta_deg": interp.theta_deg,
+        "interpolation": interp.route,
+        "endpoint_residual_Z_rel": resid_Z,
+        "default_margin": margin is None,
+        "zeta_note": ZETA_NOTE,
+        "margins_effective": {"left": fov.u_min - full.u_min, "right": full.u_max - fov.u_max,
+                              "top": fov.v_min - full.v_min, "bottom": full.v_max - fov.v_max},
+    }
+    info.update(res.info)
+    if geometry.K is not None:
+        info["K"] = geometry.K  # metadata only (never used for planning)
+    out = Plan(
+        tau=tau, p_px=p, Z_rel=Z, G_0_from_tau=G_tau, g_0_from_tau=g_tau, delta_g=delta, algorithm=algorithm,
+        fov=fov, fov_full=full, margins=margins, ids=geometry.point_ids, image_size=geometry.image_size, t_s=t_s,
+        endpoint_residual_px=resid_px, warnings=tuple(warnings), info=info,
+    )
+    cl = clearance(fov, p)
+    if cl.min() < -1e-6:  # Plan.visible
+        k, i = np.unravel_index(int(np.argmin(cl)), cl.shape)
+        out = _with_warning(
+            out,
+            f"plan is not visible: point {int(i)} leaves the FOV by {-cl[k, i]:.1f} px at tau = {tau[k]:.3f}"
+            + ("" if algorithm in ("a", "b") else " (unexpected for this algorithm; please report it)"),
+        )
+    return out
+
+
+def _with_warning(p: Plan, msg: str) -> Plan:
+    from dataclasses import replace
+
+    return replace(p, warnings=tuple(p.warnings) + (msg,))

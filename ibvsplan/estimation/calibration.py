@@ -1,0 +1,99 @@
+"""Focal-length self-calibration from two views (pycolmap shared-focal two-view geometry).
+
+Both images come from the same camera (IBVS: one eye-in-hand camera), so the
+focal length f is shared; COLMAP's 6-point shared-focal solver estimates it when
+the motion allows.  The principal point is fixed at the image centre (or the
+user's ``--principal-point``), pixels are square.
+
+Guards (api-notes sec. 2): the solver fails (returns no focal) for pure
+translation, translation + roll, tiny rotations, isosceles/orbit motions and
+planar scenes, and it returns *wrong* values without a flag for forward motion.
+We accept an estimate only when
+
+* pycolmap returns a focal and a relative pose with config UNCALIBRATED or CALIBRATED,
+* ``F_BOUNDS[0] * max(W, H) <= f <= F_BOUNDS[1] * max(W, H)``,
+* the rotation between the views is at least ``MIN_ROTATION_DEG`` (1 deg) and
+* the essential-matrix inlier count with that f is at least ``MIN_INLIER_RATIO`` of the
+  fundamental-matrix inlier count (a wrong f explains fewer matches),
+
+otherwise the caller falls back to a coarse guess ``COARSE_FOCAL_FACTOR * max(W, H)``
+with a warning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["FocalEstimate", "self_calibrate_focal", "F_BOUNDS", "COARSE_FOCAL_FACTOR"]
+
+#: Plausible focal lengths, as multiples of max(W, H) (FOV about 19 .. 118 deg across the long side).
+F_BOUNDS = (0.3, 3.0)
+#: Fallback focal: 1.2 max(W, H), i.e. ~45 deg across the long side (a typical robot camera).
+COARSE_FOCAL_FACTOR = 1.2
+MIN_ROTATION_DEG = 1.0
+MIN_INLIER_RATIO = 0.7
+#: RANSAC threshold (px) for the two-view geometry.
+MAX_ERROR_PX = 1.5
+
+
+@dataclass
+class FocalEstimate:
+    f_px: float | None
+    reason: str
+    config: str = ""
+    num_inliers: int = 0
+
+
+def self_calibrate_focal(p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple[int, int],
+                         principal_point: tuple[float, float] | None = None, max_error_px: float = MAX_ERROR_PX) -> FocalEstimate:
+    """Estimate the shared focal length (px) from matched ideal pixels (OpenCV convention)."""
+    import pycolmap
+
+    w, h = image_size
+    n = p0_px.shape[0]
+    if n < 8:
+        return FocalEstimate(None, f"only {n} matches (need 8 for self-calibration)")
+    cx, cy = ((w - 1) / 2.0, (h - 1) / 2.0) if principal_point is None else principal_point
+    # COLMAP pixel convention: centre of the top-left pixel at (0.5, 0.5).
+    f0 = 1.2 * max(w, h)
+    cam = pycolmap.Camera(model="SIMPLE_PINHOLE", width=int(w), height=int(h), params=[f0, cx + 0.5, cy + 0.5])
+    cam.has_prior_focal_length = False
+    opts = pycolmap.TwoViewGeometryOptions()
+    opts.compute_relative_pose = True
+    opts.ransac.max_error = float(max_error_px)
+    if hasattr(opts.ransac, "random_seed"):
+        opts.ransac.random_seed = 0  # deterministic
+    a = np.ascontiguousarray(p0_px, dtype=np.float64) + 0.5
+    b = np.ascontiguousarray(p1_px, dtype=np.float64) + 0.5
+    M = np.stack([np.arange(n), np.arange(n)], axis=1).astype(np.uint32)
+    try:
+        g = pycolmap.estimate_two_view_geometry(cam, a, cam, b, M, opts)
+    except Exception as exc:  # noqa: BLE001 - pycolmap raises RuntimeError variants
+        return FocalEstimate(None, f"pycolmap two-view geometry failed ({exc.__class__.__name__})")
+    cfg = pycolmap.TwoViewGeometryConfiguration(g.config).name
+    ninl = 0 if g.inlier_matches is None else int(len(g.inlier_matches))
+    if cfg in ("PLANAR", "PANORAMIC", "PLANAR_OR_PANORAMIC"):
+        return FocalEstimate(None, f"the views are related by a homography ({cfg.lower()} scene or pure rotation): focal not identifiable", cfg, ninl)
+    if g.camera1 is None or g.cam2_from_cam1 is None:
+        return FocalEstimate(None, f"no focal estimate (config {cfg}; motion does not determine f, e.g. pure translation or small rotation)", cfg, ninl)
+    f = float(g.camera1.params[0])
+    lo, hi = F_BOUNDS[0] * max(w, h), F_BOUNDS[1] * max(w, h)
+    if not np.isfinite(f) or not (lo <= f <= hi):
+        return FocalEstimate(None, f"focal estimate {f:.0f} px outside the plausible range [{lo:.0f}, {hi:.0f}] px", cfg, ninl)
+    R = g.cam2_from_cam1.rotation.matrix()
+    ang = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+    if ang < MIN_ROTATION_DEG:
+        return FocalEstimate(None, f"rotation between the views ({ang:.2f} deg) too small to determine f", cfg, ninl)
+    # Consistency: E with this f must explain most of the F inliers (a wrong f does not).
+    import cv2
+
+    K = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1.0]])
+    _, mF = cv2.findFundamentalMat(p0_px, p1_px, cv2.USAC_MAGSAC, max_error_px, 0.999)
+    _, mE = cv2.findEssentialMat(p0_px, p1_px, K, method=cv2.USAC_MAGSAC, prob=0.999, threshold=max_error_px)
+    nF = 0 if mF is None else int(mF.sum())
+    nE = 0 if mE is None else int(mE.sum())
+    if nF > 0 and nE < MIN_INLIER_RATIO * nF:
+        return FocalEstimate(None, f"focal estimate {f:.0f} px explains only {nE} of {nF} epipolar inliers", cfg, ninl)
+    return FocalEstimate(f, "ok", cfg, ninl)

@@ -1,0 +1,420 @@
+"""Writing ROS bags with rosbags (no ROS installation): sample bags and plans.
+
+Two jobs:
+
+* :class:`BagWriter` writes images (``sensor_msgs/Image`` in any supported
+  encoding, ``sensor_msgs/CompressedImage``) and ``sensor_msgs/CameraInfo`` into
+  a ROS1 ``.bag``, a ROS2 sqlite3 bag or a ROS2 mcap bag.  ``datasets/`` and the
+  tests use it to make the project's own sample bags.
+* :func:`write_plan_bag` / :func:`copy_bag_with_plan` put a plan in a bag so a
+  ROS controller can replay it: a new bag holding only the plan, or a copy of
+  the input bag (same format, every message byte-identical) with the plan added.
+
+Plan message type: ``ibvsplan_msgs/msg/ImagePointPlan`` (definition in
+:data:`PLAN_MSG`, embedded in the bag by rosbags, so readers need no
+registration; ROS1 gets its md5sum, ROS2 its RIHS01 hash).  One message holds
+the whole plan; flat arrays are row-major ``[sample][point]``.  It is written
+on ``/ibvsplan/plan`` by default, stamped with the goal frame's bag time when
+known.  :func:`read_plan_bag` reads it back into numpy arrays.
+
+rosbags cannot append to a bag and refuses an existing output path, so every
+output is written to a temporary sibling and renamed into place (atomic, like
+:mod:`ibvsplan.io.atomic`).  Cross-family copies (ROS1 -> ROS2) are refused:
+use ``rosbags-convert`` first.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterator
+
+import numpy as np
+
+from ..errors import BagError, InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..types import Plan
+
+__all__ = [
+    "BAG_KINDS",
+    "PLAN_MSGTYPE",
+    "PLAN_MSG",
+    "PLAN_TOPIC",
+    "BagWriter",
+    "bag_kind",
+    "make_typestore",
+    "write_plan_bag",
+    "copy_bag_with_plan",
+    "read_plan_bag",
+]
+
+BAG_KINDS = ("ros1", "sqlite3", "mcap")
+PLAN_MSGTYPE = "ibvsplan_msgs/msg/ImagePointPlan"
+PLAN_TOPIC = "/ibvsplan/plan"
+
+PLAN_MSG = """\
+# A planned image-point path for image-based visual servoing (ibvsplan).
+# One message holds the whole plan: T samples of tau, m points.
+# Flat arrays u, v, z_rel have T*m entries, row-major: index = k*m + i (sample k, point i).
+# Pixels follow OpenCV: (0, 0) is the centre of the top-left pixel, u right, v down.
+std_msgs/Header header
+string algorithm
+string[] point_ids
+uint32 num_samples
+uint32 num_points
+float64[] tau
+float64[] time_from_start
+float64[] u
+float64[] v
+float64[] z_rel
+uint32 image_width
+uint32 image_height
+float64[4] fov
+bool visible
+float64 min_clearance_px
+float64 endpoint_residual_px
+string[] warnings
+"""
+# Field notes: tau in [0, 1]; time_from_start in seconds (empty when the plan has no
+# duration); z_rel = depth up to the geometry's unknown scale zeta; fov = u_min, u_max,
+# v_min, v_max (px) the plan was constrained to (after margins).
+
+
+def bag_kind(path: "str | os.PathLike[str]") -> str:
+    """``ros1`` for ``*.bag``, ``mcap`` for an mcap file or folder, else ``sqlite3``."""
+    p = Path(path)
+    if p.suffix == ".bag":
+        return "ros1"
+    if p.suffix == ".mcap" or (p.is_dir() and any(p.glob("*.mcap"))):
+        return "mcap"
+    return "sqlite3"
+
+
+def make_typestore(ros1: bool):
+    """Default typestore (Noetic for ROS1, Humble for ROS2) with the plan type registered."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    ts.register(get_types_from_msg(PLAN_MSG, PLAN_MSGTYPE))
+    return ts
+
+
+def _open_writer(path: Path, kind: str):
+    if kind == "ros1":
+        from rosbags.rosbag1 import Writer as Writer1
+
+        return Writer1(path)
+    from rosbags.rosbag2 import StoragePlugin, Writer as Writer2
+
+    return Writer2(path, version=9, storage_plugin=StoragePlugin.MCAP if kind == "mcap" else StoragePlugin.SQLITE3)
+
+
+@contextlib.contextmanager
+def _atomic_bag_path(dst: Path, kind: str, overwrite: bool) -> Iterator[Path]:
+    """Yield a temporary path beside ``dst``; rename it to ``dst`` on success."""
+    dst = Path(dst)
+    parent = dst.parent if str(dst.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"output directory {str(parent)!r} does not exist", where=str(dst), hint="create it first")
+    if dst.exists() and not overwrite:
+        raise InputError("output bag exists already", where=str(dst), hint="remove it or choose another name")
+    tmpdir = Path(tempfile.mkdtemp(prefix=f".{dst.name}.", suffix=".tmp", dir=parent))
+    # ROS1 writes a file, ROS2 a folder named like the bag (its .db3/.mcap takes that name);
+    # a ROS2 destination ending in .db3/.mcap is a lone storage file (no metadata.yaml).
+    lone = kind != "ros1" and dst.suffix in (".db3", ".mcap")
+    tmp = tmpdir / (dst.stem if lone else dst.name)
+    try:
+        yield tmp
+        if lone:
+            files = sorted(tmp.glob(f"*{dst.suffix}"))
+            if len(files) != 1:
+                raise BagError(f"expected one {dst.suffix} file in the written bag, found {len(files)}", where=str(dst))
+            tmp = files[0]
+        if dst.exists():
+            if dst.is_dir() and not dst.is_symlink():
+                shutil.rmtree(dst)
+            else:
+                dst.unlink()
+        os.replace(tmp, dst)
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+class BagWriter:
+    """Write images, compressed images, camera infos and plans into a new bag.
+
+    >>> with BagWriter("out.bag") as w:                      # doctest: +SKIP
+    ...     w.image("/cam/image_raw", t_ns, gray, "mono8")
+    ...     w.camera_info("/cam/camera_info", t_ns, K, (640, 480))
+
+    ``kind`` is ``ros1``, ``sqlite3`` or ``mcap`` (default from the path:
+    ``*.bag`` -> ros1, ``*.mcap`` -> mcap, else sqlite3).  The bag appears at
+    ``path`` only when the ``with`` block succeeds.
+    """
+
+    def __init__(self, path: "str | os.PathLike[str]", kind: str | None = None, *, overwrite: bool = False):
+        self.path = Path(path)
+        self.kind = kind or bag_kind(self.path)
+        if self.kind not in BAG_KINDS:
+            raise InputError(f"unknown bag kind {self.kind!r}", hint=f"use one of {', '.join(BAG_KINDS)}")
+        self.ros1 = self.kind == "ros1"
+        self.ts = make_typestore(self.ros1)
+        self.overwrite = overwrite
+        self._conns: dict[str, Any] = {}
+        self._seq: dict[str, int] = {}
+        self._ctx: Any = None
+        self._writer: Any = None
+
+    # -- context ---------------------------------------------------------------------------
+    def __enter__(self) -> "BagWriter":
+        self._ctx = _atomic_bag_path(self.path, self.kind, self.overwrite)
+        tmp = self._ctx.__enter__()
+        self._writer = _open_writer(tmp, self.kind)
+        self._writer.open()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            self._writer.close()
+        finally:
+            self._ctx.__exit__(exc_type, exc, tb)
+
+    # -- low level -------------------------------------------------------------------------
+    def connection(self, topic: str, msgtype: str, **kw: Any):
+        """The writer connection for ``topic`` (created on first use)."""
+        if topic not in self._conns:
+            if "msgdef" not in kw:
+                kw["typestore"] = self.ts
+            self._conns[topic] = self._writer.add_connection(topic, msgtype, **kw)
+        return self._conns[topic]
+
+    def write_raw(self, conn: Any, t_ns: int, raw: "bytes | memoryview | np.ndarray") -> None:
+        self._writer.write(conn, int(t_ns), raw)
+
+    def serialize(self, msg: Any) -> Any:
+        if self.ros1:
+            return self.ts.serialize_ros1(msg, msg.__msgtype__)
+        return self.ts.serialize_cdr(msg, msg.__msgtype__)
+
+    def write_msg(self, topic: str, t_ns: int, msg: Any) -> None:
+        self.write_raw(self.connection(topic, msg.__msgtype__), t_ns, self.serialize(msg))
+
+    def header(self, topic: str, t_ns: int, frame_id: str = "camera"):
+        T = self.ts.types
+        st = T["builtin_interfaces/msg/Time"](sec=int(t_ns) // 10**9, nanosec=int(t_ns) % 10**9)
+        if self.ros1:  # the ROS1 Header has seq, the ROS2 one does not
+            seq = self._seq.get(topic, 0)
+            self._seq[topic] = seq + 1
+            return T["std_msgs/msg/Header"](seq=seq, stamp=st, frame_id=frame_id)
+        return T["std_msgs/msg/Header"](stamp=st, frame_id=frame_id)
+
+    # -- messages --------------------------------------------------------------------------
+    def image(
+        self,
+        topic: str,
+        t_ns: int,
+        arr: np.ndarray,
+        encoding: str,
+        *,
+        bigendian: bool = False,
+        pad: int = 0,
+        frame_id: str = "camera",
+    ) -> None:
+        """``sensor_msgs/Image``; ``arr`` is already in ``encoding``'s channel order and dtype.
+
+        ``pad`` adds that many bytes at the end of every row (``step`` > width * bytes per pixel);
+        ``bigendian`` stores multi-byte pixels big-endian (``is_bigendian = 1``).
+        """
+        a = np.ascontiguousarray(arr)
+        if bigendian:
+            a = a.astype(a.dtype.newbyteorder(">"))
+        h, w = a.shape[:2]
+        rows = a.reshape(h, -1).view(np.uint8)
+        if pad:
+            rows = np.hstack([rows, np.zeros((h, pad), np.uint8)])
+        msg = self.ts.types["sensor_msgs/msg/Image"](
+            header=self.header(topic, t_ns, frame_id),
+            height=h,
+            width=w,
+            encoding=encoding,
+            is_bigendian=int(bigendian),
+            step=rows.shape[1],
+            data=np.ascontiguousarray(rows).ravel(),
+        )
+        self.write_msg(topic, t_ns, msg)
+
+    def compressed(self, topic: str, t_ns: int, data: "bytes | np.ndarray", fmt: str, *, frame_id: str = "camera") -> None:
+        """``sensor_msgs/CompressedImage`` with the given bytes and ``format`` string."""
+        buf = np.frombuffer(bytes(data), np.uint8) if not isinstance(data, np.ndarray) else data.astype(np.uint8).ravel()
+        msg = self.ts.types["sensor_msgs/msg/CompressedImage"](
+            header=self.header(topic, t_ns, frame_id), format=fmt, data=np.ascontiguousarray(buf)
+        )
+        self.write_msg(topic, t_ns, msg)
+
+    def camera_info(
+        self,
+        topic: str,
+        t_ns: int,
+        K: "np.ndarray | None",
+        image_size: tuple[int, int],
+        D: "np.ndarray | None" = None,
+        *,
+        distortion_model: str = "plumb_bob",
+        frame_id: str = "camera",
+    ) -> None:
+        """``sensor_msgs/CameraInfo`` (ROS1 fields K/D/R/P, ROS2 k/d/r/p); ``K=None`` = uncalibrated (zeros)."""
+        T = self.ts.types
+        Km = np.zeros((3, 3)) if K is None else np.asarray(K, np.float64)
+        roi = T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+        arr = {
+            "D": np.asarray(np.zeros(5) if D is None else D, np.float64).ravel(),
+            "K": Km.ravel().copy(),
+            "R": np.eye(3).ravel(),
+            "P": np.hstack([Km, np.zeros((3, 1))]).ravel(),
+        }
+        if not self.ros1:
+            arr = {k.lower(): v for k, v in arr.items()}
+        w, h = (int(v) for v in image_size)
+        msg = T["sensor_msgs/msg/CameraInfo"](
+            header=self.header(topic, t_ns, frame_id), height=h, width=w, distortion_model=distortion_model,
+            binning_x=0, binning_y=0, roi=roi, **arr,
+        )
+        self.write_msg(topic, t_ns, msg)
+
+    def plan(self, topic: str, t_ns: int, plan: "Plan", *, frame_id: str = "camera") -> None:
+        """The whole plan as one ``ibvsplan_msgs/msg/ImagePointPlan`` message."""
+        self.write_msg(topic, t_ns, plan_msg(self.ts, self.header(topic, t_ns, frame_id), plan))
+
+
+def plan_msg(ts: Any, header: Any, plan: "Plan") -> Any:
+    """Build the ImagePointPlan message for ``plan``."""
+    T, m = plan.T, plan.m
+    f64 = lambda a: np.ascontiguousarray(np.asarray(a, np.float64).ravel())  # noqa: E731
+    return ts.types[PLAN_MSGTYPE](
+        header=header,
+        algorithm=str(plan.algorithm),
+        point_ids=[str(i) for i in plan.ids],
+        num_samples=T,
+        num_points=m,
+        tau=f64(plan.tau),
+        time_from_start=f64(plan.t_s if plan.t_s is not None else np.zeros(0)),
+        u=f64(plan.p_px[..., 0]),
+        v=f64(plan.p_px[..., 1]),
+        z_rel=f64(plan.Z_rel),
+        image_width=int(plan.image_size[0]),
+        image_height=int(plan.image_size[1]),
+        fov=f64(plan.fov.as_tuple()),
+        visible=bool(plan.visible),
+        min_clearance_px=float(plan.min_clearance_px),
+        endpoint_residual_px=float(plan.endpoint_residual_px),
+        warnings=[str(w) for w in plan.warnings],
+    )
+
+
+def write_plan_bag(
+    plan: "Plan",
+    out: "str | os.PathLike[str]",
+    *,
+    kind: str | None = None,
+    topic: str = PLAN_TOPIC,
+    stamp_ns: int | None = None,
+    overwrite: bool = False,
+) -> Path:
+    """A new bag holding only ``plan`` on ``topic`` (kind from the suffix unless given)."""
+    t = int(stamp_ns) if stamp_ns is not None else 0
+    with BagWriter(out, kind, overwrite=overwrite) as w:
+        w.plan(topic, t, plan)
+    return Path(out)
+
+
+def copy_bag_with_plan(
+    src: "str | os.PathLike[str]",
+    dst: "str | os.PathLike[str]",
+    plan: "Plan",
+    *,
+    topic: str = PLAN_TOPIC,
+    stamp_ns: int | None = None,
+    overwrite: bool = False,
+) -> Path:
+    """A copy of bag ``src`` (same format, raw bytes copied) plus ``plan`` on ``topic``.
+
+    The plan message is stamped ``stamp_ns`` (default: the bag's last message time).
+    """
+    from .bags import open_bag
+
+    src_kind = bag_kind(src)
+    suffix = Path(dst).suffix
+    dst_kind = {".bag": "ros1", ".mcap": "mcap", ".db3": "sqlite3"}.get(suffix, "ros1" if src_kind == "ros1" and not suffix else src_kind)
+    if suffix not in (".bag", ".mcap", ".db3") and src_kind == "ros1":
+        dst_kind = "sqlite3"  # a folder name: a ROS2 bag
+    if (src_kind == "ros1") != (dst_kind == "ros1"):
+        raise BagError(
+            f"cannot copy a {src_kind} bag into a {dst_kind} bag",
+            where=str(dst),
+            hint="name the output like the input (.bag for ROS1, a folder for ROS2), or convert with rosbags-convert first",
+        )
+    with open_bag(src) as r:
+        if any(c.topic == topic for c in r.connections):
+            raise BagError(f"the input bag already has a topic {topic}", where=str(src), hint="choose another plan topic")
+        last = r.end_time - 1 if r.message_count else 0
+        with BagWriter(dst, dst_kind, overwrite=overwrite) as w:
+            new = {}
+            for c in r.connections:
+                if w.ros1:
+                    kw = dict(msgdef=c.msgdef.data, md5sum=c.digest)
+                    ext = getattr(c, "ext", None)
+                    if ext is not None and getattr(ext, "callerid", None):
+                        kw["callerid"] = ext.callerid
+                    if ext is not None and getattr(ext, "latching", None) is not None:
+                        kw["latching"] = ext.latching
+                    new[c.id] = w._writer.add_connection(c.topic, c.msgtype, **kw)
+                else:
+                    ext = c.ext
+                    kw = dict(serialization_format=ext.serialization_format, offered_qos_profiles=ext.offered_qos_profiles)
+                    if c.msgdef.data:
+                        kw.update(msgdef=c.msgdef.data, rihs01=c.digest)
+                    else:
+                        kw.update(typestore=w.ts)
+                    new[c.id] = w._writer.add_connection(c.topic, c.msgtype, **kw)
+            for c, t, raw in r.messages():
+                w.write_raw(new[c.id], t, raw)
+            w.plan(topic, int(stamp_ns) if stamp_ns is not None else last, plan)
+    return Path(dst)
+
+
+def read_plan_bag(path: "str | os.PathLike[str]", topic: str = PLAN_TOPIC) -> dict[str, Any]:
+    """Read the first ImagePointPlan on ``topic`` back: ``tau (T,)``, ``p_px (T, m, 2)``, ``Z_rel (T, m)``, ...
+
+    Returns a dict with keys ``algorithm, ids, tau, t_s (or None), p_px, Z_rel, image_size,
+    fov, visible, min_clearance_px, endpoint_residual_px, warnings, stamp_ns``.
+    """
+    from .bags import open_bag
+
+    with open_bag(path) as r:
+        conns = [c for c in r.connections if c.topic == topic]
+        if not conns:
+            raise BagError(f"no plan topic {topic} in the bag", where=str(path))
+        for c, t, raw in r.messages(connections=conns):
+            m = r.deserialize(raw, c.msgtype)
+            T, n = int(m.num_samples), int(m.num_points)
+            p = np.stack([np.asarray(m.u, float).reshape(T, n), np.asarray(m.v, float).reshape(T, n)], axis=-1)
+            return {
+                "algorithm": m.algorithm,
+                "ids": tuple(m.point_ids),
+                "tau": np.asarray(m.tau, float),
+                "t_s": np.asarray(m.time_from_start, float) if len(m.time_from_start) else None,
+                "p_px": p,
+                "Z_rel": np.asarray(m.z_rel, float).reshape(T, n),
+                "image_size": (int(m.image_width), int(m.image_height)),
+                "fov": tuple(float(x) for x in m.fov),
+                "visible": bool(m.visible),
+                "min_clearance_px": float(m.min_clearance_px),
+                "endpoint_residual_px": float(m.endpoint_residual_px),
+                "warnings": tuple(m.warnings),
+                "stamp_ns": int(t),
+            }
+    raise BagError(f"plan topic {topic} has no messages", where=str(path))

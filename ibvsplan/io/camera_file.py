@@ -1,0 +1,160 @@
+"""Camera calibration files -> :class:`ibvsplan.estimation.camera.CameraModel`.
+
+Formats (detected from the content):
+
+* ROS ``camera_info`` YAML (camera_calibration / camera_info_manager): ``image_width``,
+  ``image_height``, ``camera_matrix: {rows, cols, data}``, ``distortion_model``,
+  ``distortion_coefficients: {rows, cols, data}``.  Also a plain YAML/JSON with ``K`` (9 or 3x3)
+  and optional ``D``, ``width``, ``height`` (a CameraInfo message dumped by ``rostopic echo``).
+* OpenCV FileStorage YAML (``%YAML:1.0``) or XML (``<opencv_storage>``) with ``camera_matrix``
+  (or ``cameraMatrix``, ``K``), optional ``distortion_coefficients`` (``dist_coeffs``, ``distCoeffs``,
+  ``D``) and ``image_width``/``image_height``.
+* ViSP ``camera.xml`` (vpXmlParserCamera): ``px, py, u0, v0`` and ``kud`` (undistorted -> distorted
+  radial coefficient, i.e. OpenCV k1) of the first ``<model>``, preferring
+  ``perspectiveProjWithDistortion``.
+
+Fisheye (``equidistant``) models are not supported (InputError).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["load_camera"]
+
+
+def _mat(v, where, name):
+    if isinstance(v, dict) and "data" in v:
+        a = np.asarray(v["data"], float)
+        r, c = int(v.get("rows", 0) or 0), int(v.get("cols", 0) or 0)
+        if r and c and a.size == r * c:
+            a = a.reshape(r, c)
+        return a
+    try:
+        return np.asarray(v, float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} is not numeric", where=where) from None
+
+
+def _from_mapping(d: dict, where: str):
+    from ..estimation.camera import CameraModel
+
+    keys = {k.lower(): k for k in d}
+    kname = next((keys[k] for k in ("camera_matrix", "cameramatrix", "k", "intrinsics") if k in keys), None)
+    if kname is None:
+        raise InputError("calibration file has no camera_matrix", where=where,
+                         hint="expected a ROS camera_info YAML (camera_matrix, distortion_coefficients) or an OpenCV FileStorage with camera_matrix")
+    K = _mat(d[kname], where, "camera_matrix").reshape(-1)
+    if K.size != 9:
+        raise InputError(f"camera_matrix has {K.size} values, expected 9", where=where)
+    model = str(d.get(keys.get("distortion_model", ""), "") or "").lower()
+    if model in ("equidistant", "fisheye", "kannala_brandt"):
+        raise InputError(f"distortion model {model!r} (fisheye) is not supported", where=where,
+                         hint="rectify the images first, or give a plumb_bob / rational_polynomial calibration")
+    dname = next((keys[k] for k in ("distortion_coefficients", "dist_coeffs", "distcoeffs", "d", "distortion") if k in keys), None)
+    dist = None
+    if dname is not None and d[dname] is not None:
+        dist = _mat(d[dname], where, "distortion_coefficients").reshape(-1)
+    w = d.get(keys.get("image_width", keys.get("width", "")), None)
+    h = d.get(keys.get("image_height", keys.get("height", "")), None)
+    size = (int(w), int(h)) if w and h else None
+    return CameraModel(K=K.reshape(3, 3), dist=dist, image_size=size, source=f"file:{where}")
+
+
+def _opencv_filestorage(path: Path):
+    import cv2
+
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        if not fs.isOpened():
+            return None
+        d = {}
+        for name in ("camera_matrix", "cameraMatrix", "K", "distortion_coefficients", "dist_coeffs", "distCoeffs", "D",
+                     "image_width", "image_height", "distortion_model"):
+            node = fs.getNode(name)
+            if node.empty():
+                continue
+            if node.isString():
+                d[name] = node.string()
+            elif node.isInt() or node.isReal():
+                d[name] = node.real()
+            else:
+                m = node.mat()
+                if m is not None:
+                    d[name] = m
+        return d or None
+    finally:
+        fs.release()
+
+
+def _visp_xml(text: str, where: str):
+    from ..estimation.camera import CameraModel
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise InputError(f"camera XML is malformed ({exc})", where=where) from None
+    cam = root.find("camera")
+    if cam is None:
+        raise InputError("ViSP camera XML has no <camera>", where=where)
+    models = cam.findall("model")
+    if not models:
+        raise InputError("ViSP camera XML has no <model>", where=where)
+    models.sort(key=lambda m: 0 if (m.findtext("type") or "").strip() == "perspectiveProjWithDistortion" else 1)
+    m = models[0]
+
+    def num(tag, default=None):
+        t = m.findtext(tag)
+        if t is None:
+            if default is None:
+                raise InputError(f"ViSP camera XML lacks <{tag}>", where=where)
+            return default
+        return float(t)
+
+    px, py, u0, v0 = num("px"), num("py"), num("u0"), num("v0")
+    kud = num("kud", 0.0) if (m.findtext("type") or "").strip() == "perspectiveProjWithDistortion" else 0.0
+    w, h = cam.findtext("image_width"), cam.findtext("image_height")
+    size = (int(w), int(h)) if w and h and int(w) > 0 and int(h) > 0 else None
+    K = np.array([[px, 0, u0], [0, py, v0], [0, 0, 1.0]])
+    return CameraModel(K=K, dist=[kud, 0, 0, 0, 0] if kud else None, image_size=size, source=f"file:{where}")
+
+
+def load_camera(path: "str | os.PathLike[str]"):
+    """Read a calibration file (ROS camera_info YAML, OpenCV FileStorage YAML/XML, ViSP camera.xml)."""
+    p = Path(path)
+    where = str(p)
+    try:
+        text = p.read_text(encoding="utf-8", errors="replace")
+    except FileNotFoundError:
+        raise InputError("camera file not found", where=where, hint="check the --camera path") from None
+    except OSError as exc:
+        raise InputError(f"cannot read camera file: {exc}", where=where) from None
+    head = text.lstrip()[:200]
+    if head.startswith("%YAML") or "<opencv_storage>" in text[:2000]:
+        d = _opencv_filestorage(p)
+        if d is None:
+            raise InputError("cannot parse OpenCV FileStorage camera file", where=where)
+        return _from_mapping(d, where)
+    if head.startswith("<") or head.startswith("<?xml"):
+        if re.search(r"<px>", text):
+            return _visp_xml(text, where)
+        d = _opencv_filestorage(p)
+        if d:
+            return _from_mapping(d, where)
+        raise InputError("unknown camera XML format", where=where, hint="expected OpenCV FileStorage or ViSP camera.xml")
+    import yaml
+
+    try:
+        d = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise InputError(f"camera file is not valid YAML/JSON ({getattr(exc, 'problem', None) or exc})", where=where) from None
+    if not isinstance(d, dict):
+        raise InputError("camera file must be a mapping with camera_matrix", where=where)
+    return _from_mapping(d, where)

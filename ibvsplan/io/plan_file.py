@@ -1,0 +1,314 @@
+"""Plan files: CSV (long format, for controllers and spreadsheets) and YAML (data + metadata).
+
+CSV (``.csv``, and ``-`` = CSV on stdout): header ``tau,point,id,u,v,Z`` (``tau,t,point,id,u,v,Z`` when
+the plan has a duration), one row per point per sample, samples in order, points in input order.
+``point`` is the index in the input order, ``id`` the stable point id, ``u, v`` pixels (OpenCV origin)
+with 6 decimals, ``Z`` the depth up to zeta (``%.9g``), ``tau`` and ``t`` (seconds) with ``%.10g``.
+
+YAML (``.yaml`` / ``.yml``): ``format: ibvsplan-plan``, ``format_version: 1``, the metadata (algorithm,
+image_size, fov_full, fov (after margins), margins, zeta note, endpoint residual, visible, min clearance,
+warnings, ids, theta, duration, K when known) and the data as columns: ``tau`` (T), ``t_s`` (T or null),
+``u``, ``v``, ``Z`` (T rows of m), ``G`` (T rows of 9 values, G(tau) row-major), ``g`` and ``delta_g``
+(T rows of 3).  Same plan -> same bytes.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..types import FOV, Margins, Plan
+from .atomic import is_stdio, write_text_atomic
+from .yamlio import dump_yaml, load_yaml_file
+
+__all__ = ["write_plan", "read_plan", "plan_to_csv", "plan_to_yaml", "plan_to_yaml_dict", "plan_format", "FORMAT_VERSION"]
+
+FORMAT_VERSION = 1
+
+
+def plan_format(path: "str | os.PathLike[str]") -> str:
+    """``csv`` or ``yaml`` from the file name (``-`` = csv); InputError for anything else."""
+    s = str(path)
+    if is_stdio(s):
+        return "csv"
+    suffix = Path(s).suffix.lower()
+    if suffix == ".csv":
+        return "csv"
+    if suffix in (".yaml", ".yml"):
+        return "yaml"
+    raise InputError(f"unknown plan format {suffix or '(no suffix)'!r}", where=s, hint="name the output *.csv, *.yaml or - (CSV on stdout)")
+
+
+def plan_to_csv(plan: Plan) -> str:
+    """The CSV text of ``plan`` (see module doc)."""
+    buf = io.StringIO()
+    wr = csv.writer(buf, lineterminator="\n")
+    has_t = plan.t_s is not None
+    wr.writerow(["tau"] + (["t"] if has_t else []) + ["point", "id", "u", "v", "Z"])
+    ids = plan.ids
+    tau_s = [f"{x:.10g}" for x in plan.tau]
+    t_s = [f"{x:.10g}" for x in plan.t_s] if has_t else None
+    # round first and add 0.0 so that tiny negatives print as 0.000000, never -0.000000
+    u = np.round(plan.p_px[..., 0], 6) + 0.0
+    v = np.round(plan.p_px[..., 1], 6) + 0.0
+    Z = plan.Z_rel
+    for k in range(plan.T):
+        lead = [tau_s[k]] + ([t_s[k]] if has_t else [])
+        for i in range(plan.m):
+            wr.writerow(lead + [str(i), ids[i], f"{u[k, i]:.6f}", f"{v[k, i]:.6f}", f"{Z[k, i]:.9g}"])
+    return buf.getvalue()
+
+
+def plan_to_yaml_dict(plan: Plan, K: np.ndarray | None = None) -> dict[str, Any]:
+    info = dict(plan.info)
+    d: dict[str, Any] = {
+        "format": "ibvsplan-plan",
+        "format_version": FORMAT_VERSION,
+        "algorithm": plan.algorithm,
+        "samples": plan.T,
+        "points": plan.m,
+        "image_size": list(plan.image_size),
+        "fov_full": plan.fov_full.as_dict(),
+        "fov": plan.fov.as_dict(),
+        "margins": plan.margins.as_dict(),
+        "zeta_note": info.pop("zeta_note", "Z, g and delta_g share the geometry's unknown scale zeta; pixels do not depend on it"),
+        "visible": plan.visible,
+        "min_clearance_px": plan.min_clearance_px,
+        "max_image_step_px": plan.max_image_step_px,
+        "endpoint_residual_px": plan.endpoint_residual_px,
+        "warnings": list(plan.warnings),
+        "ids": list(plan.ids),
+        "theta_deg": info.pop("theta_deg", None),
+        "duration_s": float(plan.t_s[-1]) if plan.t_s is not None else None,
+    }
+    if K is None:
+        K = info.pop("K", None)
+    else:
+        info.pop("K", None)
+    if K is not None:
+        d["K"] = np.asarray(K, dtype=np.float64)
+    d["info"] = info
+    d["tau"] = plan.tau
+    d["t_s"] = plan.t_s
+    d["u"] = plan.p_px[..., 0]
+    d["v"] = plan.p_px[..., 1]
+    d["Z"] = plan.Z_rel
+    d["G"] = plan.G_0_from_tau.reshape(plan.T, 9)
+    d["g"] = plan.g_0_from_tau
+    d["delta_g"] = plan.delta_g
+    return d
+
+
+_DATA_KEYS = ("tau", "t_s", "u", "v", "Z", "G", "g", "delta_g")
+
+
+def _yaml_float(x: float) -> str:
+    """repr(x) (shortest round-trip) spelled so that YAML 1.1 loaders read a float: '1e-05' -> '1.0e-05'."""
+    s = repr(float(x))
+    if "e" in s and "." not in s:
+        s = s.replace("e", ".0e")
+    return s
+
+
+def _yaml_row(a: np.ndarray) -> str:
+    return "[" + ", ".join(map(_yaml_float, a.tolist())) + "]"
+
+
+def plan_to_yaml(plan: Plan, K: np.ndarray | None = None) -> str:
+    """The YAML text: metadata through ``dump_yaml``, the numeric columns emitted directly as flow rows
+    (PyYAML's pure-Python emitter needs seconds for m = 100, N = 1001; this needs ~0.1 s).  Floats are
+    written with ``repr`` (exact round trip); same plan -> same bytes."""
+    d = plan_to_yaml_dict(plan, K)
+    meta = {k: v for k, v in d.items() if k not in _DATA_KEYS}
+    parts = ["# ibvsplan plan (Z, g, delta_g share the geometry's unknown scale zeta)\n", dump_yaml(meta)]
+    for key in _DATA_KEYS:
+        a = d[key]
+        if a is None:
+            parts.append(f"{key}: null\n")
+        elif np.ndim(a) == 1:
+            parts.append(f"{key}: {_yaml_row(np.asarray(a))}\n")
+        else:
+            parts.append(f"{key}:\n" + "".join(f"- {_yaml_row(r)}\n" for r in np.asarray(a)))
+    return "".join(parts)
+
+
+def write_plan(plan: Plan, path: "str | os.PathLike[str]", K: np.ndarray | None = None) -> None:
+    """Write ``plan`` to ``path`` (.csv, .yaml/.yml, or ``-`` = CSV on stdout), atomically, deterministic bytes.
+
+    ``K`` (optional intrinsics, metadata only) is stored in the YAML when given (or when ``plan.info['K']`` is set).
+    """
+    fmt = plan_format(path)
+    if fmt == "csv":
+        text = plan_to_csv(plan)
+    else:
+        text = plan_to_yaml(plan, K)
+    write_text_atomic(path, text)
+
+
+def _plan_from_yaml(d: Any, where: str) -> Plan:
+    from ..errors import GeometryError
+
+    if not isinstance(d, dict) or d.get("format") != "ibvsplan-plan":
+        raise InputError("not an ibvsplan plan file (missing 'format: ibvsplan-plan')", where=where)
+    if int(d.get("format_version", 0)) > FORMAT_VERSION:
+        raise InputError(f"plan format_version {d.get('format_version')} is newer than this ibvsplan ({FORMAT_VERSION})", where=where)
+    try:
+        T = len(d["tau"])
+        u = np.asarray(d["u"], dtype=np.float64)
+        v = np.asarray(d["v"], dtype=np.float64)
+        info = dict(d.get("info") or {})
+        if d.get("zeta_note") is not None:
+            info["zeta_note"] = str(d["zeta_note"])
+        if d.get("theta_deg") is not None:
+            info["theta_deg"] = d["theta_deg"]
+        if d.get("K") is not None:
+            info["K"] = np.asarray(d["K"], dtype=np.float64)
+        return Plan(
+            tau=d["tau"],
+            p_px=np.stack([u, v], axis=-1),
+            Z_rel=d["Z"],
+            G_0_from_tau=np.asarray(d["G"], dtype=np.float64).reshape(T, 3, 3),
+            g_0_from_tau=d["g"],
+            delta_g=d["delta_g"],
+            algorithm=str(d["algorithm"]),
+            fov=FOV(**d["fov"]),
+            fov_full=FOV(**d["fov_full"]),
+            margins=Margins(**d["margins"]),
+            ids=tuple(str(i) for i in d["ids"]),
+            image_size=tuple(d["image_size"]),
+            t_s=d.get("t_s"),
+            endpoint_residual_px=float(d.get("endpoint_residual_px", 0.0)),
+            warnings=tuple(d.get("warnings") or ()),
+            info=info,
+        )
+    except KeyError as exc:
+        raise InputError(f"plan file lacks key {exc.args[0]!r}", where=where) from None
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"malformed plan file ({exc})", where=where) from None
+    except GeometryError as exc:
+        raise InputError(f"invalid plan data: {exc.what}", where=where) from None
+
+
+def _plan_from_csv(path: str) -> Plan:
+    """Best effort: the CSV has no G, g, FOV or image size (G(tau) = I, g = delta_g = 0; FOV = data bounding box)."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("plan file not found", where=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read plan file: {exc}", where=path) from None
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows or not {"tau", "point", "u", "v", "Z"} <= set(rows[0]):
+        raise InputError("CSV plan needs a header with tau,point,u,v,Z", where=path)
+    col = {name: j for j, name in enumerate(rows[0])}
+    body = [r for r in rows[1:] if r]
+    try:
+        tau_all = np.array([float(r[col["tau"]]) for r in body])
+        pt = np.array([int(r[col["point"]]) for r in body])
+        u = np.array([float(r[col["u"]]) for r in body])
+        v = np.array([float(r[col["v"]]) for r in body])
+        Z = np.array([float(r[col["Z"]]) for r in body])
+        t_all = np.array([float(r[col["t"]]) for r in body]) if "t" in col else None
+    except (ValueError, IndexError) as exc:
+        raise InputError(f"malformed CSV plan ({exc})", where=path) from None
+    m = int(pt.max()) + 1 if pt.size else 0
+    if m == 0 or len(body) % m or not np.array_equal(pt, np.tile(np.arange(m), len(body) // m)):
+        raise InputError("CSV plan rows must be grouped by sample with points 0..m-1 in order", where=path)
+    T = len(body) // m
+    ids = tuple(body[i][col["id"]] for i in range(m)) if "id" in col else tuple(str(i) for i in range(m))
+    p = np.stack([u, v], axis=-1).reshape(T, m, 2)
+    lo, hi = p.reshape(-1, 2).min(axis=0), p.reshape(-1, 2).max(axis=0)
+    box = FOV(float(lo[0]), max(float(hi[0]), float(lo[0]) + 1.0), float(lo[1]), max(float(hi[1]), float(lo[1]) + 1.0))
+    size = (int(np.ceil(box.u_max)) + 1, int(np.ceil(box.v_max)) + 1)
+    return Plan(
+        tau=tau_all[::m], p_px=p, Z_rel=Z.reshape(T, m), G_0_from_tau=np.broadcast_to(np.eye(3), (T, 3, 3)),
+        g_0_from_tau=np.zeros((T, 3)), delta_g=np.zeros((T, 3)), algorithm="unknown", fov=box, fov_full=box,
+        margins=Margins(), ids=ids, image_size=size, t_s=None if t_all is None else t_all[::m],
+        warnings=("read from CSV: G(tau), g(tau), delta_g, FOV and image size are unknown (placeholders)",),
+        info={"source": "csv"},
+    )
+
+
+def _parse_floats(s: str) -> np.ndarray:
+    return np.array(s.split(","), dtype=np.float64) if s.strip() else np.zeros(0)
+
+
+def _fast_yaml(text: str) -> dict[str, Any] | None:
+    """Parse a plan written by :func:`plan_to_yaml` quickly: YAML for the metadata, direct float parsing
+    for the data columns.  Returns None when the text does not have that exact layout (then the caller
+    falls back to a full YAML load)."""
+    import yaml
+
+    lines = text.split("\n")
+    start = next((k for k, ln in enumerate(lines) if ln.startswith("tau: ")), None)
+    if start is None:
+        return None
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    meta = yaml.load("\n".join(lines[:start]), Loader=loader)
+    if not isinstance(meta, dict):
+        return None
+    data: dict[str, Any] = {}
+    key: str | None = None
+    rows: list[str] = []
+
+    def flush() -> None:
+        if key is not None:
+            flat = _parse_floats(",".join(rows))
+            data[key] = flat.reshape(len(rows), -1) if rows else np.zeros((0, 0))
+
+    for ln in lines[start:]:
+        if not ln:
+            continue
+        if key is not None and ln.startswith("- [") and ln.endswith("]"):
+            rows.append(ln[3:-1])
+            continue
+        if ln.startswith((" ", "-", "#")) or ":" not in ln:
+            return None
+        flush()
+        key, rows = None, []
+        k, rest = ln.split(":", 1)
+        rest = rest.strip()
+        if rest == "null":
+            data[k] = None
+        elif rest.startswith("[") and rest.endswith("]"):
+            data[k] = _parse_floats(rest[1:-1])
+        elif rest == "":
+            key = k
+        else:
+            return None
+    flush()
+    if set(data) != set(_DATA_KEYS):
+        return None
+    meta.update(data)
+    return meta
+
+
+def read_plan(path: "str | os.PathLike[str]") -> Plan:
+    """Read a plan written by :func:`write_plan` (YAML exactly; CSV best effort, see _plan_from_csv)."""
+    s = str(path)
+    fmt = plan_format(s) if not is_stdio(s) else "yaml"
+    if fmt == "csv":
+        return _plan_from_csv(s)
+    if is_stdio(s):
+        return _plan_from_yaml(load_yaml_file(s, "plan file"), s)
+    try:
+        text = Path(s).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("plan file not found", where=s, hint="check the path") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read plan file: {exc.__class__.__name__}: {exc}", where=s) from None
+    try:
+        d = _fast_yaml(text)
+    except (ValueError, TypeError):
+        d = None
+    except Exception:  # noqa: BLE001 - malformed YAML in the metadata: the full loader reports it below
+        d = None
+    if d is None:
+        d = load_yaml_file(s, "plan file")
+    return _plan_from_yaml(d, s)

@@ -1,0 +1,358 @@
+"""Inputs -> Geometry: the front half of the pipeline (images or a bag -> G, g, depths).
+
+Contract used by the `plan` and `estimate` commands:
+
+    geometry_from_inputs(inputs: list[str], **options) -> tuple[Geometry, dict]
+
+``inputs`` is two image paths (initial, goal) or one bag path; ``options`` are
+the keyword arguments added by ``cli/_estimation_options.py`` and
+``cli/_bag_options.py``.  Returns the Geometry (with the estimation report in
+``Geometry.meta``) and the report dict.  Raises IbvsplanError subclasses.
+
+In-memory API: :func:`estimate_geometry` (arrays in, Geometry + report out).
+
+Pixels: with known lens distortion the matched points are undistorted, the
+geometry (``p0``, ``p1``, ``fov``) is in *undistorted* pixels (the pinhole model of
+the paper), and ``meta['pixels'] = 'undistorted'``; ``meta['output_pixels']`` says in
+which pixels plans are to be written (``raw`` by default: what the controller
+measures; :func:`plan_to_output_pixels` re-distorts a plan), and ``meta['camera']``
+holds K and the distortion coefficients.  Without distortion both are ``raw``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import EstimationError, InputError
+from .types import FOV, Geometry
+
+__all__ = ["geometry_from_inputs", "estimate_geometry", "plan_to_output_pixels", "parse_roi", "parse_points",
+           "ESTIMATION_OPTION_DEFAULTS", "BAG_OPTION_NAMES"]
+
+#: every keyword of the estimation options (``cli/_estimation_options.py``) with its default.
+ESTIMATION_OPTION_DEFAULTS: dict[str, Any] = {
+    "camera": None, "focal": None, "principal_point": None, "features": "sift", "matches": None,
+    "roi": (), "mask": (), "points": "12", "homography_solution": "auto", "undistorted_output": False,
+    "ransac_px": None,
+}
+BAG_OPTION_NAMES = ("topic", "initial_index", "goal_index", "initial_time", "goal_time")
+
+
+def parse_roi(spec) -> tuple[float, float, float, float] | None:
+    """``"X,Y,W,H"`` (pixels, top-left corner + size) -> tuple; None passes through."""
+    if spec is None or spec == "":
+        return None
+    if isinstance(spec, str):
+        try:
+            vals = [float(s) for s in spec.replace(" ", "").split(",")]
+        except ValueError:
+            vals = []
+    else:
+        vals = [float(s) for s in spec]
+    if len(vals) != 4 or vals[2] <= 0 or vals[3] <= 0:
+        raise InputError(f"bad ROI {spec!r}", hint="give --roi X,Y,W,H in pixels (top-left corner, width, height)")
+    return tuple(vals)  # type: ignore[return-value]
+
+
+def parse_points(spec) -> int | None:
+    """``--points N|all`` -> N or None (all)."""
+    if spec is None:
+        return None
+    if isinstance(spec, (int, np.integer)):
+        n = int(spec)
+    else:
+        s = str(spec).strip().lower()
+        if s == "all":
+            return None
+        try:
+            n = int(s)
+        except ValueError:
+            raise InputError(f"bad --points {spec!r}", hint="give a number >= 3 or 'all'") from None
+    if n < 3:
+        raise InputError(f"--points {n} is too few", hint="give at least 3 points (8-16 recommended) or 'all'")
+    return n
+
+
+def _per_image(values) -> tuple[Any, Any]:
+    """One value = both images; two = (initial, goal)."""
+    if values is None:
+        return None, None
+    if isinstance(values, (str, np.ndarray)) or (isinstance(values, tuple) and len(values) == 4 and not isinstance(values[0], (str, tuple, list))):
+        return values, values
+    vals = list(values)
+    if not vals:
+        return None, None
+    if len(vals) == 1:
+        return vals[0], vals[0]
+    if len(vals) == 2:
+        return vals[0], vals[1]
+    raise InputError(f"{len(vals)} values given for a per-image option", hint="give it once (both images) or twice (initial, goal)")
+
+
+def _principal_point(spec) -> tuple[float, float] | None:
+    if spec is None or spec == "":
+        return None
+    try:
+        vals = [float(s) for s in spec.split(",")] if isinstance(spec, str) else [float(s) for s in spec]
+    except ValueError:
+        vals = []
+    if len(vals) != 2:
+        raise InputError(f"bad --principal-point {spec!r}", hint="give U,V in pixels, e.g. 319.5,239.5")
+    return vals[0], vals[1]
+
+
+def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features: str = "sift", matches=None,
+                      roi0=None, roi1=None, mask0=None, mask1=None, points: "int | str | None" = 12,
+                      focal: float | None = None, principal_point=None, homography_solution: "str | int" = "auto",
+                      undistorted_output: bool = False, ransac_px: float | None = None,
+                      timings: dict | None = None) -> tuple[Geometry, dict]:
+    """Estimate the planner's geometry from two gray uint8 images (initial, goal).
+
+    ``camera``: a CameraModel (file or bag) or None (self-calibrate).  ``focal`` / ``principal_point``
+    override its K (or define a pinhole camera).  ``features``: ``sift``, ``orb``, ``chessboard:CxR``,
+    ``aruco:DICT``, ``apriltag:FAMILY``.  ``matches``: (p0_px, p1_px[, ids]) raw pixels, skipping
+    detection.  ``roi``: (x, y, w, h); ``mask``: uint8 array.  ``points``: N, ``"all"`` or None (all).
+    Returns (Geometry, report dict); the report is also ``Geometry.meta['estimation']``.
+    """
+    from .estimation import calibration as calib
+    from .estimation.camera import CameraModel, coarse_camera
+    from .estimation.features import Correspondences
+    from .estimation.report import EstimationReport
+    from .estimation.selection import select_points, spread_fraction
+    from .estimation.twoview import FEW_INLIERS, RANSAC_PX, estimate_two_view
+
+    tm = timings if timings is not None else {}
+    img0 = np.asarray(img0)
+    img1 = np.asarray(img1)
+    for name, im in (("initial", img0), ("goal", img1)):
+        if im.ndim != 2 or im.dtype != np.uint8 or min(im.shape) < 16:
+            raise InputError(f"the {name} image must be a gray uint8 array of at least 16x16 pixels, got {im.dtype} {im.shape}")
+    if img0.shape != img1.shape:
+        raise InputError(f"the images have different sizes: initial {img0.shape[1]}x{img0.shape[0]}, goal {img1.shape[1]}x{img1.shape[0]}",
+                         hint="both images must come from the same camera at the same resolution")
+    H_img, W_img = img0.shape
+    size = (W_img, H_img)
+    n_points = parse_points(points)
+    pp = _principal_point(principal_point)
+    rep = EstimationReport(features=str(features) if matches is None else "matches-file")
+    warnings: list[str] = []
+
+    # ---------------------------------------------------------------- correspondences
+    t0 = time.perf_counter()
+    if matches is not None:
+        m = tuple(matches)
+        p0r, p1r = np.asarray(m[0], float).reshape(-1, 2), np.asarray(m[1], float).reshape(-1, 2)
+        ids = list(m[2]) if len(m) > 2 and m[2] is not None else [str(i) for i in range(p0r.shape[0])]
+        corr = Correspondences(p0r, p1r, [str(i) for i in ids], "matches", None,
+                               {"keypoints0": int(p0r.shape[0]), "keypoints1": int(p1r.shape[0]), "matches": int(p0r.shape[0])}, exact=False)
+        for name, p in (("initial", p0r), ("goal", p1r)):
+            out = (p[:, 0] < -0.5) | (p[:, 0] > W_img - 0.5) | (p[:, 1] < -0.5) | (p[:, 1] > H_img - 0.5)
+            if out.any():
+                raise InputError(f"{int(out.sum())} matched point(s) lie outside the {name} image ({W_img}x{H_img})",
+                                 hint="matches are u0,v0 (initial) and u1,v1 (goal) in pixels of these images")
+    else:
+        from .estimation.targets import is_target_spec, target_correspondences
+
+        spec = str(features).strip()
+        if is_target_spec(spec):
+            corr = target_correspondences(img0, img1, spec, roi0, roi1, mask0, mask1)
+            tm["detect"] = tm.get("detect", 0.0) + time.perf_counter() - t0
+        else:
+            from .estimation.features import match_features
+
+            corr = match_features(img0, img1, spec.lower(), roi0, roi1, mask0, mask1, timings=tm)
+    rep.keypoints = (int(corr.stats.get("keypoints0", corr.n)), int(corr.stats.get("keypoints1", corr.n)))
+    rep.matches = corr.n
+    warnings += list(corr.stats.get("warnings", []))
+    if "board_orientation_rule" in corr.stats:
+        rep.target = {k: corr.stats[k] for k in ("board_orientation_rule", "board_orientation_votes", "board_inplane_rotation_deg")}
+    elif "markers_common" in corr.stats:
+        rep.target = {"markers_common": corr.stats["markers_common"]}
+    t1 = time.perf_counter()
+
+    # ---------------------------------------------------------------- calibration
+    cam = camera
+    if cam is not None and not isinstance(cam, CameraModel):
+        raise InputError("camera must be a CameraModel")
+    if cam is not None and cam.image_size is not None and tuple(cam.image_size) != size:
+        warnings.append(f"calibration is for {cam.image_size[0]}x{cam.image_size[1]} images but these are {W_img}x{H_img}: K scaled")
+        cam = cam.scaled_to(size)
+    K_trusted = True
+    if cam is not None and (focal is not None or pp is not None):
+        K = cam.K.copy()
+        if focal is not None:
+            K[0, 0] = K[1, 1] = float(focal)
+        if pp is not None:
+            K[0, 2], K[1, 2] = pp
+        cam = cam.with_K(K, cam.source + " + options")
+    elif cam is None and focal is not None:
+        cam = coarse_camera(size, float(focal), pp, source="option:--focal")
+    p0u = cam.undistort_px(corr.p0_px) if cam is not None else corr.p0_px
+    p1u = cam.undistort_px(corr.p1_px) if cam is not None else corr.p1_px
+    if cam is None:
+        est = calib.self_calibrate_focal(p0u, p1u, size, pp)
+        rep.self_calibration = est.reason
+        if est.f_px is not None:
+            cam = coarse_camera(size, est.f_px, pp, source="self-calibration")
+        else:
+            cam = coarse_camera(size, calib.COARSE_FOCAL_FACTOR * max(size), pp, source="coarse-guess")
+            K_trusted = False
+            warnings.append(f"focal self-calibration failed ({est.reason}); using a coarse guess f = "
+                            f"{cam.fx:.0f} px = {calib.COARSE_FOCAL_FACTOR} x max(W, H): G is exact only up to this guess, "
+                            "give --camera FILE or --focal PX for accuracy")
+    rep.focal_px = cam.fx
+    rep.focal_source = cam.source
+    rep.principal_point = (cam.cx, cam.cy)
+    rep.distortion = cam.has_distortion
+    t2 = time.perf_counter()
+
+    # ---------------------------------------------------------------- two-view geometry
+    tv = estimate_two_view(p0u, p1u, cam.K, K_trusted=K_trusted, homography_solution=homography_solution,
+                           ransac_px=RANSAC_PX if ransac_px is None else float(ransac_px), exact=corr.exact)
+    warnings += tv.warnings
+    inl = tv.inliers
+    rep.inliers = int(inl.size)
+    rep.inliers_essential, rep.inliers_homography = tv.num_inliers_E, tv.num_inliers_H
+    rep.model = tv.model
+    rep.theta_deg = tv.theta_deg
+    rep.parallax_deg = tv.parallax_deg
+    rep.homography_solutions = tv.homography_solutions
+    rep.homography_choice = tv.homography_choice
+
+    # ---------------------------------------------------------------- FOV (undistorted sensor) and selection
+    fov = None
+    usable = np.ones(inl.size, bool)
+    if cam.has_distortion:
+        r = cam.undistorted_fov()
+        if r is not None:
+            fov = FOV(*r)
+            usable = fov.contains(p0u[inl], tol=0.0) & fov.contains(p1u[inl], tol=0.0)
+            if not usable.all():
+                warnings.append(f"{int((~usable).sum())} inlier(s) outside the undistorted field of view were not used")
+            if usable.sum() < 3:
+                raise EstimationError("fewer than 3 inliers lie inside the undistorted field of view",
+                                      hint="check the distortion coefficients of --camera")
+    else:
+        full = FOV.from_image_size(*size)
+        usable = full.contains(p0u[inl]) & full.contains(p1u[inl])
+    u_idx = np.flatnonzero(usable)
+    sel = u_idx[select_points(p0u[inl[u_idx]], p1u[inl[u_idx]], tv.residual_px[u_idx], n_points, size, fov)]
+    kept = inl[sel]
+    P0, P1 = p0u[kept], p1u[kept]
+    Z0, Z1 = tv.Z0_rel[sel], tv.Z1_rel[sel]
+    ids = [corr.ids[i] for i in kept]
+    res = tv.residual_px[sel]
+    rep.points = int(kept.size)
+    rep.residual_median_px = float(np.median(res))
+    rep.residual_max_px = float(np.max(res))
+    rep.spread = spread_fraction(P0, size)
+    if tv.theta_deg > 170.0:
+        warnings.append(f"rotation angle {tv.theta_deg:.1f} deg is near 180 deg: the interpolation of G is ill-conditioned")
+    if not corr.exact and rep.inliers < FEW_INLIERS:
+        warnings.append(f"only {rep.inliers} inliers: the estimate may be unreliable (try --features sift, a --roi, or a target)")
+    if rep.spread < 0.05:
+        warnings.append(f"poor spread: the kept points cover {100 * rep.spread:.1f} % of the initial image")
+    if rep.residual_median_px > 2.0:
+        warnings.append(f"large residuals (median {rep.residual_median_px:.2f} px)")
+
+    # ---------------------------------------------------------------- geometry
+    rep.pixels = "undistorted" if cam.has_distortion else "raw"
+    rep.output_pixels = "undistorted" if (cam.has_distortion and undistorted_output) else "raw"
+    rep.warnings = warnings
+    t3 = time.perf_counter()
+    tm["estimate"] = tm.get("estimate", 0.0) + (t3 - t1)
+    rep.timings_s = dict(tm)
+    report = rep.to_dict()
+    meta = {
+        "pixels": rep.pixels,
+        "output_pixels": rep.output_pixels,
+        "camera": cam.as_dict(),
+        "zeta_note": "depths Z0, Z1 and g share one unknown scale zeta, fixed so that the median Z0 of the inliers is 1",
+        "estimation": report,
+    }
+    geom = Geometry(p0_px=P0, p1_px=P1, Z0_rel=Z0, Z1_rel=Z1, G_0_from_1=tv.G_0_from_1, g_0_from_1=tv.g_0_from_1,
+                    image_size=size, fov=fov, ids=tuple(ids), K=cam.K, meta=meta)
+    return geom, report
+
+
+def plan_to_output_pixels(plan, geometry: Geometry):
+    """Re-distort a plan planned in undistorted pixels when ``geometry.meta['output_pixels'] == 'raw'`` and the
+    geometry's pixels are undistorted; otherwise return ``plan`` unchanged.  The result's ``info['pixels']``
+    says which pixels it holds."""
+    import dataclasses
+
+    meta = geometry.meta or {}
+    if meta.get("pixels") != "undistorted" or meta.get("output_pixels", "raw") != "raw":
+        return plan
+    from .estimation.camera import CameraModel
+
+    c = meta["camera"]
+    cam = CameraModel(np.asarray(c["K"], float), c.get("dist"), tuple(c["image_size"]) if c.get("image_size") else None, c.get("source", ""))
+    p = cam.distort_px(plan.p_px)
+    info = dict(plan.info)
+    info["pixels"] = "raw"
+    return dataclasses.replace(plan, p_px=p, info=info)
+
+
+def _bag_kwargs(options: dict) -> dict:
+    return {k: options[k] for k in BAG_OPTION_NAMES if options.get(k) is not None}
+
+
+def geometry_from_inputs(inputs: Sequence[str], **options: Any) -> tuple[Geometry, dict]:
+    """Two image files, or one bag, plus the CLI options -> (Geometry, report)."""
+    opts = dict(ESTIMATION_OPTION_DEFAULTS)
+    unknown = [k for k, v in options.items() if k not in opts and k not in BAG_OPTION_NAMES and v is not None]
+    if unknown:
+        raise TypeError(f"geometry_from_inputs got unexpected option(s) {unknown}")
+    opts.update({k: v for k, v in options.items() if v is not None or k in BAG_OPTION_NAMES})
+    inputs = [str(i) for i in inputs]
+    tm: dict[str, float] = {}
+    t0 = time.perf_counter()
+    camera = None
+    if len(inputs) == 2:
+        from .io.images import read_gray
+
+        img0 = read_gray(inputs[0], "initial image")
+        img1 = read_gray(inputs[1], "goal image")
+    elif len(inputs) == 1:
+        from .io import bags
+
+        pair = bags.read_image_pair(inputs[0], **_bag_kwargs(opts))
+        img0, img1, camera = pair.image0, pair.image1, getattr(pair, "camera", None)
+    else:
+        raise InputError(f"{len(inputs)} inputs given", hint="give INITIAL GOAL image files, or one bag")
+    if opts["camera"] is not None:
+        if isinstance(opts["camera"], (str, bytes)) or hasattr(opts["camera"], "__fspath__"):
+            from .io.camera_file import load_camera
+
+            camera = load_camera(opts["camera"])
+        else:
+            camera = opts["camera"]
+    matches = opts["matches"]
+    if matches is not None and (isinstance(matches, str) or hasattr(matches, "__fspath__")):
+        from .io.matches_file import load_matches
+
+        matches = load_matches(matches)
+    roi0, roi1 = (parse_roi(r) for r in _per_image(opts["roi"]))
+    m0, m1 = _per_image(opts["mask"])
+    if m0 is not None or m1 is not None:
+        from .io.images import read_mask
+
+        m0 = read_mask(m0) if isinstance(m0, str) else m0
+        m1 = read_mask(m1) if isinstance(m1, str) else m1
+    tm["load"] = time.perf_counter() - t0
+    geom, report = estimate_geometry(
+        img0, img1, camera=camera, features=opts["features"], matches=matches, roi0=roi0, roi1=roi1, mask0=m0, mask1=m1,
+        points=opts["points"], focal=opts["focal"], principal_point=opts["principal_point"],
+        homography_solution=opts["homography_solution"], undistorted_output=bool(opts["undistorted_output"]),
+        ransac_px=opts["ransac_px"], timings=tm)
+    report["inputs"] = inputs
+    geom.meta["estimation"]["inputs"] = inputs
+    if len(inputs) == 1:
+        extra = {"topic": getattr(pair, "topic", None), "stamps_ns": [int(s) for s in getattr(pair, "stamps_ns", ()) or ()]}
+        report["bag"] = extra
+        geom.meta["estimation"]["bag"] = extra
+    return geom, report

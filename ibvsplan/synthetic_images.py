@@ -1,0 +1,181 @@
+"""Seeded textured synthetic image pairs with exact ground truth (ray-cast planes), for tests and demos.
+
+Scenes (object frame: the target faces the cameras along -z, metres):
+
+* ``planar``     one textured 0.44 x 0.33 m plate at z = 0 (a planar target).
+* ``two_plane``  the plate plus a 0.2 x 0.15 m block top 8 cm closer to the camera and a large
+                 textured backdrop 0.35 m behind (a non-planar scene, two object planes).
+
+Motions (initial camera 0, goal camera 1, as in ``ibvsplan.synthetic.look_at``):
+
+* ``general``    a few-degree rotation about every axis plus ~20 cm translation.
+* ``paper``      paper-like: large roll (~60 deg) and ~25 cm translation.
+* ``rotation``   pure rotation (same camera centre, ~8 deg).
+* ``forward``    pure translation along the optical axis (self-calibration cannot work).
+
+``render_pair(scene, motion, ...)`` returns a :class:`SyntheticPair` with the two uint8 images,
+K, the paper's ``R_0_from_1``, ``t_0_from_1`` (x0 = R x1 + t) and z-depth maps.  Pixel
+centres are at integer coordinates (OpenCV).  Optional lens distortion (OpenCV model) is applied
+exactly by casting the ray of each raw pixel through its undistorted position.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .synthetic import look_at, rotation_from_axis_angle
+
+__all__ = ["SyntheticPair", "render_pair", "render_view", "texture", "SCENES", "MOTIONS"]
+
+
+def texture(n: int = 512, seed: int = 0) -> np.ndarray:
+    """Multi-scale noise plus random blobs (float32 n x n): many distinctive SIFT/ORB features."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    t = np.zeros((n, n), np.float32)
+    for s, w in [(4, 0.25), (16, 0.35), (64, 0.4)]:
+        small = rng.random((n // s + 2, n // s + 2)).astype(np.float32)
+        t += w * cv2.resize(small, (n + 2 * s, n + 2 * s), interpolation=cv2.INTER_CUBIC)[s:s + n, s:s + n]
+    img = ((t - t.min()) / (t.max() - t.min()) * 180 + 30).astype(np.uint8)
+    for _ in range(n * n // 2600):
+        x, y = (int(v) for v in rng.integers(0, n, 2))
+        c = int(rng.integers(0, 256))
+        if rng.random() < 0.5:
+            cv2.circle(img, (x, y), int(rng.integers(2, 14)), c, -1, cv2.LINE_AA)
+        else:
+            cv2.rectangle(img, (x, y), (x + int(rng.integers(3, 22)), y + int(rng.integers(3, 22))), c, -1)
+    return cv2.GaussianBlur(img, (0, 0), 0.8).astype(np.float32)
+
+
+def _plane(o, u, v, su, sv, seed):
+    u = np.asarray(u, float)
+    v = np.asarray(v, float)
+    return (np.asarray(o, float), u / np.linalg.norm(u), v / np.linalg.norm(v), float(su), float(sv), seed)
+
+
+SCENES = {
+    "planar": lambda: [_plane([-0.22, -0.165, 0.0], [1, 0, 0], [0, 1, 0], 0.44, 0.33, 1)],
+    "two_plane": lambda: [
+        _plane([-0.10, -0.075, -0.08], [1, 0, 0], [0, 1, 0], 0.20, 0.15, 2),
+        _plane([-0.22, -0.165, 0.0], [1, 0, 0], [0, 1, 0], 0.44, 0.33, 1),
+        _plane([-1.2, -0.9, 0.35], [1, 0, 0], [0, 1, 0], 2.4, 1.8, 3),
+    ],
+}
+
+# (eye, target, roll_deg) of camera 0 and camera 1, object frame.
+MOTIONS = {
+    "general": (([-0.08, 0.05, -0.55], [0.0, 0.0, 0.0], -4.0), ([0.12, -0.04, -0.48], [0.02, 0.01, 0.0], 6.0)),
+    "paper": (([0.05, -0.04, -0.55], [0.0, 0.0, 0.0], -10.0), ([-0.10, 0.12, -0.45], [0.0, 0.0, 0.0], 50.0)),
+    "rotation": (([0.0, 0.0, -0.55], [0.0, 0.0, 0.0], 0.0), ([0.0, 0.0, -0.55], [0.05, -0.04, 0.0], 4.0)),
+    "forward": (([0.0, 0.0, -0.60], [0.0, 0.0, 0.0], 0.0), ([0.0, 0.0, -0.45], [0.0, 0.0, 0.15], 0.0)),
+}
+
+
+@dataclass
+class SyntheticPair:
+    img0: np.ndarray
+    img1: np.ndarray
+    K: np.ndarray
+    dist: np.ndarray | None
+    cMo_0: np.ndarray
+    cMo_1: np.ndarray
+    depth0: np.ndarray
+    depth1: np.ndarray
+    scene: str
+    motion: str
+
+    @property
+    def T_0_from_1(self) -> np.ndarray:
+        return self.cMo_0 @ np.linalg.inv(self.cMo_1)
+
+    @property
+    def R_0_from_1(self) -> np.ndarray:
+        return self.T_0_from_1[:3, :3]
+
+    @property
+    def t_0_from_1(self) -> np.ndarray:
+        return self.T_0_from_1[:3, 3]
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        return (self.img0.shape[1], self.img0.shape[0])
+
+    def true_depth0(self, p0_ideal_px: np.ndarray) -> np.ndarray:
+        """Ground-truth depth in camera 0 at ideal pixels: the ray-cast of those pixels."""
+        return _cast(self.K, self.cMo_0, np.asarray(p0_ideal_px, float), self._planes)[1]
+
+    def true_depth1(self, p1_ideal_px: np.ndarray) -> np.ndarray:
+        return _cast(self.K, self.cMo_1, np.asarray(p1_ideal_px, float), self._planes)[1]
+
+    _planes: list = None  # type: ignore[assignment]
+
+
+_TEX_CACHE: dict = {}
+
+
+def _tex(seed: int, n: int) -> np.ndarray:
+    key = (seed, n)
+    if key not in _TEX_CACHE:
+        _TEX_CACHE[key] = texture(n, seed)
+    return _TEX_CACHE[key]
+
+
+def _cast(K, cMo, pix, planes, tex_n=512, want_image=False):
+    """Ray-cast ideal pixels (N, 2): (intensity (N,) or None, depth z (N,), inf = background)."""
+    from scipy.ndimage import map_coordinates
+
+    R, t = cMo[:3, :3], cMo[:3, 3]
+    d = np.hstack([pix, np.ones((pix.shape[0], 1))]) @ np.linalg.inv(K).T @ R  # world dirs, camera z = 1
+    c = -R.T @ t
+    z = np.full(pix.shape[0], np.inf)
+    img = np.full(pix.shape[0], 90.0, np.float32) if want_image else None
+    for o, u, v, su, sv, seed in planes:
+        nrm = np.cross(u, v)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = ((o - c) @ nrm) / (d @ nrm)
+        X = c + lam[:, None] * d
+        a, b = (X - o) @ u, (X - o) @ v
+        ok = (lam > 0) & (a >= 0) & (a <= su) & (b >= 0) & (b <= sv) & (lam < z)
+        if want_image:
+            tex = _tex(seed, tex_n)
+            sc = (tex.shape[0] - 1) / max(su, sv)
+            img[ok] = map_coordinates(tex, [b[ok] * sc, a[ok] * sc], order=1, mode="reflect")
+        z[ok] = lam[ok]
+    return img, z
+
+
+def render_view(K, cMo, size, planes, dist=None, tex_n: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+    """(uint8 image H x W, z-depth H x W) of one camera; ``dist`` = OpenCV distortion coefficients."""
+    W, H = size
+    xs, ys = np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float))
+    pix = np.stack([xs.ravel(), ys.ravel()], axis=1)
+    if dist is not None:
+        from .estimation.camera import CameraModel
+
+        pix = CameraModel(K, dist, size, "synthetic").undistort_px(pix)
+    img, z = _cast(K, cMo, pix, planes, tex_n, want_image=True)
+    return np.clip(img, 0, 255).astype(np.uint8).reshape(H, W), z.reshape(H, W)
+
+
+def render_pair(scene: str = "two_plane", motion: str = "general", size: tuple[int, int] = (640, 480),
+                focal_px: float | None = None, dist=None, tex_n: int = 1024) -> SyntheticPair:
+    """Render the initial (0) and goal (1) views of ``scene`` under ``motion`` (deterministic)."""
+    W, H = size
+    f = 1.1 * max(W, H) if focal_px is None else float(focal_px)
+    K = np.array([[f, 0, (W - 1) / 2.0 + 3.0], [0, f, (H - 1) / 2.0 - 2.0], [0, 0, 1.0]])
+    planes = SCENES[scene]()
+    (e0, t0, r0), (e1, t1, r1) = MOTIONS[motion]
+    cMo_0 = look_at(e0, t0, roll_rad=np.radians(r0))
+    cMo_1 = look_at(e1, t1, roll_rad=np.radians(r1))
+    if motion == "rotation":
+        cMo_1[:3, :3] = rotation_from_axis_angle(np.radians([2.0, -6.0, 4.0])) @ cMo_0[:3, :3]
+        cMo_1[:3, 3] = -cMo_1[:3, :3] @ (-cMo_0[:3, :3].T @ cMo_0[:3, 3])
+    d = None if dist is None else np.asarray(dist, float)
+    im0, z0 = render_view(K, cMo_0, size, planes, d, tex_n)
+    im1, z1 = render_view(K, cMo_1, size, planes, d, tex_n)
+    pair = SyntheticPair(im0, im1, K, d, cMo_0, cMo_1, z0, z1, scene, motion)
+    pair._planes = planes
+    return pair

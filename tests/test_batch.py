@@ -1,0 +1,292 @@
+"""`ibvsplan batch`: one plan per bag, goes on past bad bags, make-like skipping, sharding, exit codes."""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from _bagkit import KINDS, T0, DT, bag_path, gray_frames, touch_older, truncate_copy, write_image_bag
+from ibvsplan import batch as B
+from ibvsplan.errors import EXIT_BATCH_FAILED, InputError
+from ibvsplan.io.bag_writer import BagWriter
+
+
+def fake_worker(bag, out_dir, input_opts, plan_opts):
+    """Stands in for estimate+plan: reads the pair for real, writes tiny outputs atomically."""
+    from ibvsplan.io.atomic import write_text_atomic
+    from ibvsplan.io.bags import read_image_pair
+
+    from ibvsplan.cli._bag_options import BAG_OPTION_NAMES
+
+    pair = read_image_pair(bag, **{k: input_opts[k] for k in BAG_OPTION_NAMES if input_opts.get(k) is not None})
+    csv_path, yaml_path = B.outputs_for(bag, out_dir)
+    write_text_atomic(csv_path, f"tau,point,u,v,Z\n0,0,{pair.image0.mean():.3f},0,1\n")
+    write_text_atomic(yaml_path, f"indices: {list(pair.indices)}\nplan_opts: {sorted(plan_opts)}\n")
+    return {"inliers": int(pair.image0.shape[1]), "visible": True, "min_clearance_px": 1.5, "endpoint_residual_px": 0.0}
+
+
+def read_summary(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture()
+def bag_set(tmp_path):
+    """Good bags of every format plus one of every bad kind."""
+    d = tmp_path / "bags"
+    d.mkdir()
+    frames = gray_frames(3, size=(32, 24))
+    good = [write_image_bag(bag_path(d, f"good_{k}", k), frames, kind=k) for k in KINDS]
+    bad = {}
+    bad["truncated"] = truncate_copy(good[0], d / "truncated", 0.5)
+    (d / "zero.bag").touch()
+    bad["empty_file"] = d / "zero.bag"
+    with BagWriter(d / "empty.bag"):
+        pass
+    bad["empty_bag"] = d / "empty.bag"
+    with BagWriter(d / "chatter.bag") as w:
+        w.write_msg("/chatter", T0, w.ts.types["std_msgs/msg/String"](data="x"))
+    bad["no_image_topic"] = d / "chatter.bag"
+    bad["one_frame"] = write_image_bag(d / "one.bag", frames[:1])
+    with BagWriter(d / "qoi.bag") as w:
+        for i in range(2):
+            w.compressed("/cam/image/qoi", T0 + i * DT, b"qoif" + bytes(64), "qoi; rgb8")
+    bad["qoi"] = d / "qoi.bag"
+    return good, bad
+
+
+EXPECTED_ERRORS = {
+    "truncated": "corrupt or truncated",
+    "empty_file": "bag file is empty",
+    "empty_bag": "bag is empty",
+    "no_image_topic": "no sensor_msgs/Image",
+    "one_frame": "one frame only",
+    "qoi": "unsupported encoding",
+    "missing": "bag not found",
+}
+
+
+def test_batch_goes_on_past_bad_bags_and_reports_them(tmp_path, bag_set):
+    good, bad = bag_set
+    missing = tmp_path / "bags" / "missing.bag"
+    inputs = [str(p) for p in good + list(bad.values())] + [str(missing)]
+    res = B.run_batch(inputs, tmp_path / "out", worker=fake_worker)
+    rows = read_summary(res.summary_path)
+    assert [r["bag"] for r in rows] == sorted(os.path.normpath(p) for p in inputs)
+    assert list(rows[0]) == list(B.SUMMARY_COLUMNS)
+    by = {Path(r["bag"]).name: r for r in rows}
+    for g in good:
+        r = by[g.name]
+        assert r["status"] == "ok" and r["error"] == "" and r["inliers"] == "32" and r["visible"] == "true"
+        assert all(o.is_file() for o in B.outputs_for(str(g), tmp_path / "out"))
+    for kind, p in list(bad.items()) + [("missing", missing)]:
+        r = by[p.name]
+        assert r["status"] == "error", kind
+        assert EXPECTED_ERRORS[kind] in r["error"], (kind, r["error"])
+        assert "\n" not in r["error"]
+        assert not any(o.exists() for o in B.outputs_for(str(p), tmp_path / "out"))
+    assert res.exit_code == EXIT_BATCH_FAILED and res.counts == {"ok": 3, "error": 7, "skipped": 0}
+
+
+def test_stop_on_error(tmp_path, bag_set):
+    good, bad = bag_set
+    inputs = [bad["empty_bag"], good[0]]  # sorted: empty.bag runs first
+    res = B.run_batch(inputs, tmp_path / "out", keep_going=False, worker=fake_worker)
+    st_ = {Path(r["bag"]).name: (r["status"], r.get("error", "")) for r in res.rows}
+    assert st_["empty.bag"][0] == "error"
+    assert st_[good[0].name][0] == "error" and "not run" in st_[good[0].name][1]
+
+
+def test_skip_if_newer_and_force(tmp_path, bag_set):
+    good, _ = bag_set
+    out = tmp_path / "out"
+    for g in good:
+        touch_older(g, 100)
+    res1 = B.run_batch(good, out, worker=fake_worker)
+    assert res1.counts["ok"] == 3
+    res2 = B.run_batch(good, out, worker=fake_worker)
+    assert res2.counts == {"ok": 0, "error": 0, "skipped": 3} and res2.exit_code == 0
+    rows = read_summary(res2.summary_path)
+    assert all(r["status"] == "skipped" and r["inliers"] == "32" for r in rows)  # metrics carried over
+    # a bag changed after its outputs -> redone (for a ROS2 folder: a file inside changed)
+    future = time.time() + 50
+    changed = good[1]
+    for f in [changed] + (list(changed.iterdir()) if changed.is_dir() else []):
+        os.utime(f, (future, future))
+    res3 = B.run_batch(good, out, worker=fake_worker)
+    assert {Path(r["bag"]).name: r["status"] for r in res3.rows}[changed.name] == "ok"
+    assert res3.counts == {"ok": 1, "error": 0, "skipped": 2}
+    # a missing output -> redone
+    B.outputs_for(str(good[0]), out)[1].unlink()
+    assert B.run_batch(good, out, worker=fake_worker).counts["ok"] == 1 + 1  # good[0] + still-newer good[1]
+    assert B.run_batch(good, out, force=True, worker=fake_worker).counts["ok"] == 3
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.text(alphabet="abcxyz/._", min_size=1, max_size=6), unique=True, max_size=30), st.integers(1, 7))
+def test_shards_partition_the_inputs(names, n):
+    shards = [B.shard_inputs(names, (k, n)) for k in range(n)]
+    flat = [x for s in shards for x in s]
+    assert sorted(flat) == sorted(names)  # every input in exactly one shard
+    assert len(flat) == len(set(flat))
+    assert all(abs(len(a) - len(b)) <= 1 for a in shards for b in shards)  # balanced
+    assert [B.shard_inputs(list(reversed(names)), (k, n)) for k in range(n)] == shards  # independent of order
+
+
+def test_shard_spec():
+    assert B.parse_shard("2/4") == (2, 4)
+    for bad in ("4/4", "-1/3", "1", "a/b", "0/0"):
+        with pytest.raises(InputError):
+            B.parse_shard(bad)
+    assert B.summary_name((1, 3)) == "summary-1-of-3.csv"
+
+
+def test_sharded_runs_cover_everything_without_clobbering(tmp_path, bag_set):
+    good, bad = bag_set
+    inputs = good + [bad["one_frame"]]
+    out = tmp_path / "out"
+    seen = []
+    for k in range(3):
+        res = B.run_batch(inputs, out, shard=f"{k}/3", worker=fake_worker)
+        seen += [r["bag"] for r in res.rows]
+        assert res.summary_path.name == f"summary-{k}-of-3.csv"
+    assert sorted(seen) == sorted(os.path.normpath(str(p)) for p in inputs)
+    merged = read_summary(B.merge_summaries(out))
+    assert [r["bag"] for r in merged] == sorted(seen)
+    assert [r["status"] for r in merged].count("error") == 1
+
+
+def test_bag_names_and_duplicates(tmp_path):
+    assert B.bag_name("runs/a.bag") == "a"
+    assert B.bag_name("runs/b_db3/") == "b_db3"
+    assert B.bag_name("c.mcap") == "c"
+    (tmp_path / "x").mkdir()
+    (tmp_path / "y").mkdir()
+    with pytest.raises(InputError, match="same outputs run.csv"):
+        B.run_batch([tmp_path / "x" / "run.bag", tmp_path / "y" / "run.bag"], tmp_path / "out", worker=fake_worker)
+
+
+def test_folder_of_bags_expands(tmp_path, bag_set):
+    good, bad = bag_set
+    got = B.expand_inputs([tmp_path / "bags"])
+    assert {Path(g).name for g in got} >= {g.name for g in good} | {"one.bag", "qoi.bag"}
+    assert got == sorted(got)
+
+
+def test_jobs_2_spawn_pool(tmp_path, bag_set):
+    good, bad = bag_set
+    inputs = good + [bad["qoi"], bad["one_frame"]]
+    r1 = B.run_batch(inputs, tmp_path / "o1", worker=fake_worker)
+    r2 = B.run_batch(inputs, tmp_path / "o2", jobs=2, worker=fake_worker)
+    assert r1.summary_path.read_text() == r2.summary_path.read_text()  # same rows, same order, same bytes
+    assert r2.counts == {"ok": 3, "error": 2, "skipped": 0}
+    for g in good:
+        a, b = (B.outputs_for(str(g), d)[0].read_text() for d in (tmp_path / "o1", tmp_path / "o2"))
+        assert a == b
+
+
+# ---------------------------------------------------------------- CLI
+
+
+@pytest.fixture()
+def cli_fake(monkeypatch):
+    monkeypatch.setattr(B, "process_bag", fake_worker)
+    from ibvsplan.cli.main import cli
+
+    return lambda args: CliRunner().invoke(cli, ["batch", *map(str, args)])
+
+
+def test_cli_exit_codes_and_messages(tmp_path, bag_set, cli_fake):
+    good, bad = bag_set
+    out = tmp_path / "out"
+    r = cli_fake([*good, "--out-dir", out, "--samples", "11"])
+    assert r.exit_code == 0, r.output
+    assert "3 ok, 0 failed, 0 skipped" in r.output
+    assert "plan_opts: ['samples']" in B.outputs_for(str(good[0]), out)[1].read_text()
+    r = cli_fake([*good, bad["qoi"], "--out-dir", out])
+    assert r.exit_code == 1
+    assert "failed: " in r.output and "unsupported encoding" in r.output and "0 ok, 1 failed, 3 skipped" in r.output
+    r = cli_fake([*good, bad["qoi"], "--out-dir", out, "-q"])
+    assert r.exit_code == 1 and r.output == ""
+    r = cli_fake([good[0], "--out-dir", out, "--shard", "3/2"])
+    assert r.exit_code == 3 and "shard 3/2 is out of range" in r.output
+    r = cli_fake([good[0], "--out-dir", out, "--algorithm", "zzz"])
+    assert r.exit_code == 2
+    r = cli_fake(["--out-dir", out])
+    assert r.exit_code == 2  # no bags
+
+
+def test_cli_passes_bag_options(tmp_path, bag_set, cli_fake):
+    good, _ = bag_set
+    out = tmp_path / "out"
+    r = cli_fake([good[0], "--out-dir", out, "--initial-index", "1", "--goal-time", "0.2", "--topic", "/cam/image_raw"])
+    assert r.exit_code == 0, r.output
+    assert "indices: [1, 2]" in B.outputs_for(str(good[0]), out)[1].read_text()
+
+
+def test_cli_help_has_example():
+    from ibvsplan.cli.main import cli
+
+    r = CliRunner().invoke(cli, ["batch", "--help"])
+    assert r.exit_code == 0 and "Example" in r.output and "--shard" in r.output and "--initial-time" in r.output
+
+
+# ---------------------------------------------------------------- the real pipeline (when it is available)
+
+
+def test_batch_end_to_end_on_a_synthetic_bag(tmp_path):
+    """estimate + plan + write_plan per bag, on a rendered 320x240 sequence (skips until the pipeline exists)."""
+    pytest.importorskip("ibvsplan.io.plan_file")
+    from ibvsplan.errors import IbvsplanError
+    from ibvsplan.synthetic_images import render_pair
+
+    pair = render_pair("two_plane", "general", size=(320, 240))
+    p = tmp_path / "synth.bag"
+    with BagWriter(p) as w:
+        for i, im in enumerate([pair.img0, pair.img1]):
+            w.image("/cam/image_raw", T0 + i * DT, im, "mono8")
+            w.camera_info("/cam/camera_info", T0 + i * DT, pair.K, (320, 240))
+    try:
+        row = B.process_bag(str(p), str(tmp_path), {}, {"samples": 11}, write_bag=True)
+    except IbvsplanError as exc:
+        if "not available yet" in str(exc):
+            pytest.skip("pipeline.geometry_from_inputs is not implemented yet")
+        raise
+    csv_path, yaml_path = B.outputs_for(str(p), tmp_path)
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert {"tau", "point", "u", "v", "Z"} <= set(header)
+    assert yaml_path.is_file() and row["visible"] in (True, False)
+    assert np.isfinite(row["min_clearance_px"])
+    # the plan also went into a copy of the bag, stamped with the goal frame's time
+    from ibvsplan.io.bag_writer import read_plan_bag
+    from ibvsplan.io.plan_file import read_plan
+
+    back = read_plan_bag(B.outputs_for(str(p), tmp_path, write_bag=True)[2])
+    plan = read_plan(yaml_path)
+    np.testing.assert_allclose(back["p_px"], plan.p_px, atol=1e-6)
+    assert back["stamp_ns"] == T0 + DT and back["ids"] == plan.ids
+
+
+@pytest.mark.shared_data
+def test_batch_on_real_bags(shared_data, tmp_path):
+    """The real pipeline over real bags: the generated ones plan, the odd Spot ones are reported, not fatal."""
+    pytest.importorskip("ibvsplan.io.plan_file")
+    g = shared_data / "generated_bags"
+    spot = shared_data / "ctu_vras_spot_bags"
+    inputs = [g / "franka_eye_in_hand.bag", spot / "qoi_image_transport" / "compressed.bag",
+              spot / "image_transport_codecs" / "raw.bag"]
+    res = B.run_batch(inputs, tmp_path / "out", plan_opts={"samples": 11})
+    by = {r["bag"]: r for r in res.rows}
+    assert by[str(inputs[0])]["status"] == "ok", by[str(inputs[0])]
+    assert "one frame only" in by[str(inputs[1])]["error"]
+    assert "4 image topics" in by[str(inputs[2])]["error"]
+    assert res.exit_code == EXIT_BATCH_FAILED
+    assert [r["bag"] for r in read_summary(res.summary_path)] == sorted(str(p) for p in inputs)

@@ -1,0 +1,236 @@
+"""`ibvsplan estimate` / `plan INITIAL GOAL` end to end (subprocesses), file readers, bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ibvsplan.errors import InputError
+
+CLI = [sys.executable, "-m", "ibvsplan.cli.main"]
+
+
+def run(*args, cwd=None):
+    return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, timeout=180)
+
+
+@pytest.fixture(scope="module")
+def images(tmp_path_factory):
+    import cv2
+
+    from ibvsplan.synthetic_images import render_pair
+
+    d = tmp_path_factory.mktemp("img")
+    p = render_pair("two_plane", "paper")
+    cv2.imwrite(str(d / "a.png"), p.img0)
+    cv2.imwrite(str(d / "b.png"), p.img1)
+    cv2.imwrite(str(d / "small.png"), p.img1[:240, :320])
+    cv2.imwrite(str(d / "blank.png"), np.full((480, 640), 128, np.uint8))
+    (d / "text.png").write_text("not an image")
+    return d, p
+
+
+def one_error_line(r):
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+    return lines[0]
+
+
+def test_estimate_writes_geometry_and_plan_reads_it(tmp_path, images):
+    d, p = images
+    out = tmp_path / "g.yaml"
+    r = run("estimate", d / "a.png", d / "b.png", "-o", out, "--points", "10")
+    assert r.returncode == 0, r.stderr
+    assert "inliers" in r.stderr and r.stdout == ""
+    g = yaml.safe_load(out.read_text())
+    assert len(g["p0"]) == 10 and len(g["ids"]) == 10
+    assert g["estimation"]["focal_source"] == "self-calibration"
+    assert g["K"][0][0] == pytest.approx(p.K[0, 0], rel=0.01)
+    plan = tmp_path / "p.csv"
+    r = run("plan", "--geometry", out, "-o", plan)
+    assert r.returncode == 0, r.stderr
+    assert plan.read_text().splitlines()[0].startswith("tau,point")
+
+
+def test_plan_directly_from_images(tmp_path, images):
+    d, _ = images
+    out = tmp_path / "p.csv"
+    r = run("plan", d / "a.png", d / "b.png", "--features", "orb", "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert out.exists()
+
+
+def test_estimate_with_camera_file_and_matches_file(tmp_path, images):
+    d, p = images
+    cam = tmp_path / "cam.yaml"
+    cam.write_text(yaml.safe_dump({
+        "image_width": 640, "image_height": 480, "camera_name": "synthetic",
+        "camera_matrix": {"rows": 3, "cols": 3, "data": p.K.ravel().tolist()},
+        "distortion_model": "plumb_bob", "distortion_coefficients": {"rows": 1, "cols": 5, "data": [0, 0, 0, 0, 0]},
+    }))
+    from ibvsplan.synthetic import project
+
+    rng = np.random.default_rng(1)
+    X = np.c_[rng.uniform(-0.08, 0.08, 30), rng.uniform(-0.06, 0.06, 30), -0.08 * (rng.random(30) < 0.5)]
+    p0, _ = project(p.K, p.cMo_0, X)
+    p1, _ = project(p.K, p.cMo_1, X)
+    m = tmp_path / "m.csv"
+    m.write_text("id,u0,v0,u1,v1\n" + "".join(f"P{i},{a[0]},{a[1]},{b[0]},{b[1]}\n" for i, (a, b) in enumerate(zip(p0, p1))))
+    out = tmp_path / "g.yaml"
+    r = run("estimate", d / "a.png", d / "b.png", "--camera", cam, "--matches", m, "--points", "all", "-o", out)
+    assert r.returncode == 0, r.stderr
+    g = yaml.safe_load(out.read_text())
+    assert g["estimation"]["focal_source"].startswith("file:") and len(g["p0"]) == 30
+    assert set(g["ids"]) == {f"P{i}" for i in range(30)}
+
+
+@pytest.mark.parametrize("case,code,needle", [
+    ("missing", 3, "not found"),
+    ("unreadable", 3, "not a readable image"),
+    ("sizes", 3, "different sizes"),
+    ("blank", 5, "keypoints"),
+    ("features", 3, "unknown feature"),
+    ("chessboard", 5, "no 9x6 chessboard"),
+    ("points", 3, "--points"),
+    ("roi", 3, "ROI"),
+    ("camera", 3, "camera file not found"),
+    ("matches", 5, "correspondences"),
+])
+def test_bad_input_one_line_exit_code_nothing_written(tmp_path, images, case, code, needle):
+    d, _ = images
+    a, b = d / "a.png", d / "b.png"
+    extra = []
+    if case == "missing":
+        b = d / "nope.png"
+    elif case == "unreadable":
+        b = d / "text.png"
+    elif case == "sizes":
+        b = d / "small.png"
+    elif case == "blank":
+        a = b = d / "blank.png"
+    elif case == "features":
+        extra = ["--features", "akaze"]
+    elif case == "chessboard":
+        extra = ["--features", "chessboard:9x6"]
+    elif case == "points":
+        extra = ["--points", "two"]
+    elif case == "roi":
+        extra = ["--roi", "1,2,3"]
+    elif case == "camera":
+        extra = ["--camera", tmp_path / "none.yaml"]
+    elif case == "matches":
+        m = tmp_path / "m.csv"
+        m.write_text("u0,v0,u1,v1\n10,10,12,12\n20,20,22,22\n30,35,31,36\n")
+        extra = ["--matches", m]
+    out = tmp_path / "g.yaml"
+    for cmd in ("estimate", "plan"):
+        r = run(cmd, a, b, *extra, "-o", out)
+        assert r.returncode == code, (cmd, r.returncode, r.stderr)
+        assert needle in one_error_line(r)
+        assert not out.exists()
+
+
+def test_estimate_help_has_example():
+    r = run("estimate", "--help")
+    assert r.returncode == 0 and "Example:" in r.stdout and "--features" in r.stdout
+
+
+def test_estimation_options_import_only_click():
+    code = ("import sys; import ibvsplan.cli._estimation_options, ibvsplan.cli.estimate; "
+            "bad=[m for m in ('cv2','pycolmap','scipy','rosbags','numpy') if m in sys.modules]; print(bad)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.strip() == "[]", r.stdout + r.stderr
+
+
+# ------------------------------------------------------------------ file readers
+
+def test_camera_file_formats(tmp_path):
+    import cv2
+
+    from ibvsplan.io.camera_file import load_camera
+
+    K = np.array([[500.0, 0, 319.5], [0, 502.0, 241.0], [0, 0, 1]])
+    D = np.array([-0.2, 0.05, 0.001, -0.001, 0.0])
+    ros = tmp_path / "ros.yaml"
+    ros.write_text(yaml.safe_dump({"image_width": 640, "image_height": 480,
+                                   "camera_matrix": {"rows": 3, "cols": 3, "data": K.ravel().tolist()},
+                                   "distortion_model": "plumb_bob",
+                                   "distortion_coefficients": {"rows": 1, "cols": 5, "data": D.tolist()}}))
+    for suffix in (".yaml", ".xml"):
+        f = tmp_path / f"cv{suffix}"
+        fs = cv2.FileStorage(str(f), cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", 640)
+        fs.write("image_height", 480)
+        fs.write("camera_matrix", K)
+        fs.write("distortion_coefficients", D.reshape(1, 5))
+        fs.release()
+        c = load_camera(f)
+        assert np.allclose(c.K, K) and np.allclose(c.dist, D) and c.image_size == (640, 480)
+    c = load_camera(ros)
+    assert np.allclose(c.K, K) and np.allclose(c.dist, D) and c.image_size == (640, 480) and c.source.startswith("file:")
+    visp = tmp_path / "camera.xml"
+    visp.write_text("""<?xml version="1.0"?><root><camera><name>Camera</name><image_width>640</image_width>
+      <image_height>480</image_height><model><type>perspectiveProjWithoutDistortion</type><px>600</px><py>601</py>
+      <u0>320</u0><v0>240</v0></model><model><type>perspectiveProjWithDistortion</type><px>605</px><py>606</py>
+      <u0>321</u0><v0>241</v0><kud>-0.1</kud><kdu>0.1</kdu></model></camera></root>""")
+    c = load_camera(visp)
+    assert c.fx == 605 and c.cy == 241 and np.allclose(c.dist, [-0.1, 0, 0, 0, 0])
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("foo: 1\n")
+    with pytest.raises(InputError, match="camera_matrix"):
+        load_camera(bad)
+    fish = tmp_path / "fish.yaml"
+    fish.write_text(yaml.safe_dump({"camera_matrix": {"rows": 3, "cols": 3, "data": K.ravel().tolist()},
+                                    "distortion_model": "equidistant", "distortion_coefficients": {"rows": 1, "cols": 4, "data": [0.1, 0, 0, 0]}}))
+    with pytest.raises(InputError, match="fisheye"):
+        load_camera(fish)
+
+
+def test_camera_undistort_roundtrip():
+    from ibvsplan.estimation.camera import CameraModel
+
+    cam = CameraModel(np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]), [-0.3, 0.1, 0.001, 0.001, 0], (640, 480), "t")
+    rng = np.random.default_rng(0)
+    raw = rng.uniform([0, 0], [639, 479], (200, 2))
+    assert np.abs(cam.distort_px(cam.undistort_px(raw)) - raw).max() < 1e-6
+    u_min, u_max, v_min, v_max = cam.undistorted_fov()
+    assert u_min < u_max and v_min < v_max
+
+
+def test_matches_file_errors(tmp_path):
+    from ibvsplan.io.matches_file import load_matches
+
+    f = tmp_path / "m.csv"
+    f.write_text("x,y\n1,2\n")
+    with pytest.raises(InputError, match="lacks column"):
+        load_matches(f)
+    f.write_text("u0,v0,u1,v1\n1,2,3\n")
+    with pytest.raises(InputError, match="row 2"):
+        load_matches(f)
+    f.write_text("u0,v0,u1,v1,id\n1,2,3,4,a\n5,6,7,8,a\n")
+    with pytest.raises(InputError, match="duplicate"):
+        load_matches(f)
+    f.write_text("# comment\nu0,v0,u1,v1\n1,2,3,4\n5,6,7,8\n")
+    p0, p1, ids = load_matches(f)
+    assert p0.shape == (2, 2) and ids == ["0", "1"]
+
+
+def test_read_gray_colour_and_16bit(tmp_path):
+    import cv2
+
+    from ibvsplan.io.images import read_gray
+
+    c = np.zeros((20, 30, 3), np.uint8)
+    c[..., 2] = 200
+    cv2.imwrite(str(tmp_path / "c.png"), c)
+    g = read_gray(tmp_path / "c.png")
+    assert g.shape == (20, 30) and g.dtype == np.uint8 and abs(int(g[0, 0]) - 60) <= 1
+    cv2.imwrite(str(tmp_path / "w.png"), np.full((20, 30), 65535, np.uint16))
+    assert read_gray(tmp_path / "w.png").max() == 255
+    with pytest.raises(InputError, match="directory"):
+        read_gray(tmp_path)

@@ -1,0 +1,156 @@
+"""Image front end on real images from ../shared/data (skipped when absent).  Errors: docs/accuracy.md."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from ibvsplan.pipeline import estimate_geometry
+
+pytestmark = pytest.mark.shared_data
+
+# Named tolerances against the datasets' ground truth (PnP on the board / tag, itself ~0.6-3 deg from the robot).
+CHESSBOARD_ROT_TOL_DEG = 2.0        # franka eye-in-hand, calibrated, chessboard 9x6 (measured max 1.2)
+CHESSBOARD_2022_ROT_TOL_DEG = 4.5   # older eye-in-hand set (measured max 3.5)
+APRILTAG_NOMINAL_TOL_DEG = 2.5      # duckietown single tag, rotation vs the nominal angle (measured max 1.8)
+APRILTAG_E2H_MEDIAN_TOL_DEG = 3.0   # franka eye-to-hand single tag (measured median 1.8)
+GRAF_MATCH_TOL_PX = 1.6             # median |p1 - H_gt p0| of the kept SIFT points (measured 1.1)
+
+
+def rot_err_deg(Ra, Rb):
+    R = Ra.T @ Rb
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+
+
+def R_est(geom):
+    return np.linalg.inv(geom.K) @ geom.G_0_from_1 @ geom.K
+
+
+def _visp(shared_data, folder, prefix, camfile, key):
+    from ibvsplan.io.camera_file import load_camera
+
+    d = shared_data / folder
+    if not d.is_dir():
+        pytest.skip(f"{d} absent")
+    gt = json.loads((d / "gt_derived.json").read_text())
+    return d, gt["frames"], load_camera(d / camfile)
+
+
+FRANKA_PAIRS = [(1, 2), (1, 3), (2, 4), (3, 4), (3, 5), (4, 7), (5, 7), (7, 8)]
+
+
+def test_franka_chessboard_rotation(shared_data):
+    from ibvsplan.io.images import read_gray
+
+    d, frames, cam = _visp(shared_data, "visp_franka_eye_in_hand", "franka_image-", "franka_camera.xml", "cMo_pnp")
+    errs = []
+    for a, b in FRANKA_PAIRS:
+        A = np.array(frames[f"franka_image-{a}.png"]["cMo_pnp"])
+        B = np.array(frames[f"franka_image-{b}.png"]["cMo_pnp"])
+        Rg = (A @ np.linalg.inv(B))[:3, :3]
+        geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"),
+                                      camera=cam, features="chessboard:9x6", points="all")
+        assert rep["model"] == "homography" and geom.m == 54
+        errs.append(rot_err_deg(R_est(geom), Rg))
+    assert max(errs) < CHESSBOARD_ROT_TOL_DEG, errs
+
+
+def test_franka_chessboard_large_roll_is_flagged_and_flip_fixes_it(shared_data):
+    """Views 3 and 8 differ by ~139 deg (mostly roll): a symmetric board cannot tell; we warn, :flip fixes it."""
+    from ibvsplan.io.images import read_gray
+
+    d, frames, cam = _visp(shared_data, "visp_franka_eye_in_hand", "franka_image-", "franka_camera.xml", "cMo_pnp")
+    A = np.array(frames["franka_image-3.png"]["cMo_pnp"])
+    B = np.array(frames["franka_image-8.png"]["cMo_pnp"])
+    Rg = (A @ np.linalg.inv(B))[:3, :3]
+    i0, i1 = read_gray(d / "franka_image-3.png"), read_gray(d / "franka_image-8.png")
+    geom, rep = estimate_geometry(i0, i1, camera=cam, features="chessboard:9x6")
+    assert any("orientation is ambiguous" in w for w in rep["warnings"])
+    geom, rep = estimate_geometry(i0, i1, camera=cam, features="chessboard:9x6:flip", points="all")
+    assert rot_err_deg(R_est(geom), Rg) < CHESSBOARD_ROT_TOL_DEG
+
+
+def test_visp_2022_chessboard_rotation(shared_data):
+    from ibvsplan.io.images import read_gray
+
+    d, frames, cam = _visp(shared_data, "visp_eye_in_hand_2022", "image-", "camera.xml", "cMo_pnp")
+    errs = []
+    for a, b in [(1, 2), (1, 3), (1, 4), (2, 5), (2, 7), (3, 8), (5, 6), (6, 7)]:
+        A = np.array(frames[f"image-{a}.png"]["cMo_pnp"])
+        B = np.array(frames[f"image-{b}.png"]["cMo_pnp"])
+        Rg = (A @ np.linalg.inv(B))[:3, :3]
+        geom, rep = estimate_geometry(read_gray(d / f"image-{a}.png"), read_gray(d / f"image-{b}.png"),
+                                      camera=cam, features="chessboard:9x6", points="all")
+        errs.append(rot_err_deg(R_est(geom), Rg))
+    assert max(errs) < CHESSBOARD_2022_ROT_TOL_DEG, errs
+
+
+def test_graffiti_matches_agree_with_ground_truth_homography(shared_data):
+    from ibvsplan.io.images import read_gray
+
+    d = shared_data / "opencv_graf"
+    if not d.is_dir():
+        pytest.skip("opencv_graf absent")
+    txt = (d / "H1to3p.xml").read_text()
+    Hgt = np.array([float(x) for x in re.search(r"<data>(.*?)</data>", txt, re.S).group(1).split()]).reshape(3, 3)
+    geom, rep = estimate_geometry(read_gray(d / "graf1.png"), read_gray(d / "graf3.png"), points="all")
+    q = np.c_[geom.p0_px, np.ones(geom.m)] @ Hgt.T
+    err = np.linalg.norm(q[:, :2] / q[:, 2:] - geom.p1_px, axis=1)
+    assert rep["inliers"] > 200
+    assert np.median(err) < GRAF_MATCH_TOL_PX
+    assert rep["focal_source"] == "coarse-guess" and rep["warnings"]
+
+
+def test_duckietown_apriltag_rotation(shared_data):
+    import yaml
+
+    from ibvsplan.estimation.camera import CameraModel
+    from ibvsplan.io.images import read_gray
+
+    d = shared_data / "duckietown_apriltag_rotation"
+    if not d.is_dir():
+        pytest.skip("duckietown_apriltag_rotation absent")
+    info = yaml.safe_load((d / "test_info.yaml").read_text())["rotation_test"]
+    cam = CameraModel(np.array(info["K"], float).reshape(3, 3), None, (info["width"], info["height"]), "test_info.yaml")
+    img0 = read_gray(d / "test_image_rotation_0.png")
+    for rz in (-60, -40, -20, 20, 40, 60):
+        geom, rep = estimate_geometry(img0, read_gray(d / f"test_image_rotation_{rz}.png"), camera=cam, features="apriltag:36h11")
+        assert geom.m == 4 and geom.ids[0].startswith("m")
+        assert abs(rep["theta_deg"] - abs(rz)) < APRILTAG_NOMINAL_TOL_DEG, (rz, rep["theta_deg"])
+
+
+def test_franka_eye_to_hand_apriltag(shared_data):
+    from ibvsplan.io.images import read_gray
+
+    d, frames, cam = _visp(shared_data, "visp_franka_eye_to_hand", "franka_image-", "franka_camera.xml", "cMo_pnp_ippe")
+    errs = []
+    for a, b in [(1, 3), (3, 4), (3, 8), (4, 7), (5, 8), (6, 7)]:
+        A = np.array(frames[f"franka_image-{a}.png"]["cMo_pnp_ippe"])
+        B = np.array(frames[f"franka_image-{b}.png"]["cMo_pnp_ippe"])
+        Rg = (A @ np.linalg.inv(B))[:3, :3]
+        geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"),
+                                      camera=cam, features="apriltag:36h11")
+        errs.append(rot_err_deg(R_est(geom), Rg))
+    assert np.median(errs) < APRILTAG_E2H_MEDIAN_TOL_DEG, errs
+
+
+def test_rbt_sequence_sift_calibrated(shared_data):
+    """Real non-planar tabletop, hand-held camera, K known: SIFT + essential matrix."""
+    from ibvsplan.io.camera_file import load_camera
+    from ibvsplan.io.images import read_gray
+
+    d = shared_data / "visp_rbt_sequence"
+    if not d.is_dir():
+        pytest.skip("visp_rbt_sequence absent")
+    grid = json.loads((d / "apriltag_data.json").read_text())["grid"]
+    cam = load_camera(d / "camera.xml")
+    a, b = 0, 96
+    if not (d / f"color_image_{b:04d}.png").exists():
+        pytest.skip("frame 96 absent")
+    Ma, Mb = np.array(grid[a], float).reshape(4, 4), np.array(grid[b], float).reshape(4, 4)
+    Rg = (Ma @ np.linalg.inv(Mb))[:3, :3]
+    geom, rep = estimate_geometry(read_gray(d / f"color_image_{a:04d}.png"), read_gray(d / f"color_image_{b:04d}.png"), camera=cam)
+    assert rot_err_deg(R_est(geom), Rg) < 1.5
