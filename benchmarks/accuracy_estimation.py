@@ -55,6 +55,20 @@ def synthetic():
                       f"{r['focal_px']:.1f} ({p.K[0, 0]:.1f}) | {rerr(R_est(g), p.R_0_from_1):.3f} | {te:.3f} | {de:.3f} |")
 
 
+def synthetic_targets():
+    print("\n| scene / motion | features | points | GT rotation deg | rot err deg | t-dir err deg | rule |")
+    print("|---|---|---|---|---|---|---|")
+    for scene, motion, feat in [("aruco", "general", "aruco:DICT_4X4_50"), ("aruco", "roll", "aruco:DICT_4X4_50"),
+                                ("chessboard", "general", "chessboard:9x6"), ("chessboard", "roll", "chessboard:9x6")]:
+        p = render_pair(scene, motion)
+        g, r = estimate_geometry(p.img0, p.img1, camera=CameraModel(p.K, None, p.image_size, "gt"), features=feat, points="all")
+        t = np.linalg.inv(g.K) @ g.g_0_from_1
+        tg = p.t_0_from_1
+        te = float(np.degrees(np.arccos(np.clip(t @ tg / np.linalg.norm(t) / np.linalg.norm(tg), -1, 1))))
+        rule = r.get("target", {}).get("board_orientation_rule", "marker ids")
+        print(f"| {scene} / {motion} | {feat} | {g.m} | {rerr(np.eye(3), p.R_0_from_1):.1f} | {rerr(R_est(g), p.R_0_from_1):.3f} | {te:.2f} | {rule} |")
+
+
 def visp(folder, camfile, key, feature="chessboard:9x6"):
     d = DATA / folder
     frames = json.loads((d / "gt_derived.json").read_text())["frames"]
@@ -79,6 +93,7 @@ def visp(folder, camfile, key, feature="chessboard:9x6"):
 def main():
     print("## Synthetic renders (640x480, f = 704 px, SIFT)\n")
     synthetic()
+    synthetic_targets()
     if not DATA.is_dir():
         return
     print("\n## Real images: rotation error vs ground truth (deg)\n")

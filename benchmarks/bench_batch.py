@@ -7,8 +7,9 @@ Run:  python benchmarks/bench_batch.py [--bags 8] [--write docs/benchmarks.md]
   same bags as a plain loop (AnyReader, iterate the image topic, deserialize every message,
   keep the first and the last, convert those two to gray).  Both decode 2 images per bag.
 * long bag: the same on one 100-frame 640x480 mono8 bag (the last frame forces a pass over it).
-* batch: `ibvsplan.batch.run_batch` over N small 320x240 bags (4 frames, ROS1/sqlite3/mcap in turn)
-  with --jobs 1 and --jobs 2; `--force` so nothing is skipped.  Wall time, process start-up included.
+* batch: `ibvsplan.batch.run_batch` over N 640x480 bags (4 frames, ROS1/sqlite3/mcap in turn; SIFT,
+  calibration from CameraInfo) with --jobs 1 and --jobs 2 (= one spawned worker + the calling process);
+  `force=True` so nothing is skipped.  Wall time, worker start-up (imports) included.
 
 The machine is shared (2 cores, other jobs running): the best of a few repetitions is reported.
 """
@@ -41,13 +42,13 @@ def _best(fn, reps: int) -> tuple[float, float]:
     return min(ts), statistics.median(ts)
 
 
-def make_bags(tmp: Path, n: int) -> list[Path]:
+def make_bags(tmp: Path, n: int, size=(640, 480)) -> list[Path]:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "datasets"))
     from make_datasets import render_sequence
 
     from ibvsplan.io.bag_writer import BagWriter
 
-    imgs, K, _ = render_sequence(4, (320, 240))
+    imgs, K, _ = render_sequence(4, size)
     out = []
     for i in range(n):
         kind = ("ros1", "sqlite3", "mcap")[i % 3]
@@ -55,7 +56,7 @@ def make_bags(tmp: Path, n: int) -> list[Path]:
         with BagWriter(p, kind) as w:
             for j, g in enumerate(imgs):
                 w.image("/camera/image_raw", T0 + j * DT, g, "mono8")
-                w.camera_info("/camera/camera_info", T0 + j * DT, K, (320, 240))
+                w.camera_info("/camera/camera_info", T0 + j * DT, K, size)
         out.append(p)
     return out
 
@@ -102,10 +103,22 @@ def ours(paths) -> int:
     return 2 * len(paths)
 
 
+CPU_USED: dict[int, float] = {}
+
+
+def _cpu_s() -> float:
+    import resource
+
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+
 def run_batch_once(paths, out: Path, jobs: int) -> None:
     from ibvsplan.batch import run_batch
 
+    c0, t0 = _cpu_s(), time.perf_counter()
     res = run_batch([str(p) for p in paths], out, jobs=jobs, force=True)
+    CPU_USED[jobs] = (_cpu_s() - c0) / (time.perf_counter() - t0)  # cores busy on average (last run)
     bad = [r for r in res.rows if r["status"] != "ok"]
     if bad:
         raise SystemExit(f"batch failed: {bad[:2]}")
@@ -117,13 +130,14 @@ def main() -> int:
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--write", type=Path, default=None, help="update the 'Bags and batch' section of this markdown file")
     a = ap.parse_args()
+    load0 = os.getloadavg()[0]
     tmp = Path(tempfile.mkdtemp(prefix="bench_batch_"))
     try:
         bags = make_bags(tmp, a.bags)
         long_bag = make_long_bag(tmp)
         ours(bags[:1]), plain_loop(bags[:1])  # warm-up (imports, type compilation)
         rows = []
-        for label, paths in ((f"{a.bags} small bags (4 frames 320x240)", bags), ("1 long bag (100 frames 640x480)", [long_bag] * 3)):
+        for label, paths in ((f"{a.bags} bags (4 frames 640x480)", bags), ("1 long bag (100 frames 640x480)", [long_bag] * 3)):
             tp, _ = _best(lambda: plain_loop(paths), a.reps)
             to, _ = _best(lambda: ours(paths), a.reps)
             n = len(paths)
@@ -133,8 +147,10 @@ def main() -> int:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
+    load1 = os.getloadavg()[0]
     lines = [
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores (shared), Python {platform.python_version()}; best of {a.reps}.",
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores (shared), Python {platform.python_version()}; best of {a.reps}; "
+        f"1-min load average {load0:.1f} before, {load1:.1f} after (other jobs on the machine).",
         "",
         "| reading (first + last frame per bag) | plain rosbags loop bags/s | images/s | read_image_pair bags/s | images/s | ratio ours/plain |",
         "|---|---|---|---|---|---|",
@@ -143,14 +159,20 @@ def main() -> int:
         lines.append(f"| {label} | {pb:.1f} | {pi:.1f} | {ob:.1f} | {oi:.1f} | {ratio:.2f} |")
     lines += [
         "",
-        "| batch (estimate + plan + write, per bag) | wall s | bags/s | speed-up |",
-        "|---|---|---|---|",
-        f"| {a.bags} bags, --jobs 1 | {t1:.2f} | {a.bags / t1:.2f} | 1.00 |",
-        f"| {a.bags} bags, --jobs 2 | {t2:.2f} | {a.bags / t2:.2f} | {t1 / t2:.2f} |",
+        "| batch (estimate + plan + write, per bag) | wall s | bags/s | speed-up | cores busy (cpu s / wall s) |",
+        "|---|---|---|---|---|",
+        f"| {a.bags} bags 640x480, --jobs 1 | {t1:.2f} | {a.bags / t1:.2f} | 1.00 | {CPU_USED.get(1, float('nan')):.2f} |",
+        f"| {a.bags} bags 640x480, --jobs 2 | {t2:.2f} | {a.bags / t2:.2f} | {t1 / t2:.2f} | {CPU_USED.get(2, float('nan')):.2f} |",
         "",
-        "read_image_pair does more than the plain loop (topic detection, CameraInfo -> CameraModel,",
-        "any encoding -> gray) yet keeps only the selected messages' bytes; the per-bag cost in a batch is",
-        "dominated by feature extraction and estimation, not by reading.",
+        "read_image_pair does more than the plain loop: it detects the topic, turns CameraInfo into a CameraModel",
+        "and converts any encoding to gray. On ROS1 it reads only the two selected messages, seeking by the",
+        "index times, while the plain loop deserializes every message. Reading costs 15-30 ms per bag (mostly",
+        "rosbags opening the bag); the per-bag cost in a batch (~0.5 s) is feature extraction and estimation.",
+        "",
+        "--jobs 2 is one spawned worker plus the calling process. The worker pays its imports (~1.4 s for cv2,",
+        "pycolmap and scipy) before its first bag. --jobs 1 already keeps ~1.4 cores busy (OpenCV and pycolmap",
+        "threads); the workers of --jobs 2 run single-threaded. The speed-up is bounded by the cores the other",
+        "jobs on the machine leave free: 2x needs both cores idle and many bags.",
     ]
     text = "\n".join(lines) + "\n"
     print(text)

@@ -87,24 +87,21 @@ def main() -> None:
         out(f"| {a} | {med:.2f} | {best:.2f} | {p.info.get('corrected_samples', '-')} |")
 
     out("")
-    out("### Growth (cmin, median ms)")
+    out("### Growth (cmin; best of repeated runs, ms; in brackets ns per point-sample)")
     out("")
     Ns = (101, 1001, 10001)
     ms = (10, 100, 1000)
     geoms = {m: random_scene(1, m=m).geometry() for m in ms}
     out("| m \\ N | " + " | ".join(str(N) for N in Ns) + " |")
     out("|---|" + "---:|" * len(Ns))
-    per = {}
     for m in ms:
-        row = [time_it(lambda m=m, N=N: plan(geoms[m], "cmin", samples=N), repeat=5 if m * N > 1e6 else 25)[0] for N in Ns]
-        per.update({(m, N): 1e6 * t / (m * N) for t, N in zip(row, Ns)})
-        out(f"| {m} | " + " | ".join(f"{t:.2f}" for t in row) + " |")
+        row = [time_it(lambda m=m, N=N: plan(geoms[m], "cmin", samples=N), repeat=5 if m * N > 1e6 else 25)[1] for N in Ns]
+        out(f"| {m} | " + " | ".join(f"{t:.2f} [{1e6 * t / (m * N):.0f}]" for t, N in zip(row, Ns)) + " |")
     out("")
-    out("Cost per point-sample (ns): " + ", ".join(f"m x N = {m * N:.0e}: {v:.0f}" for (m, N), v in sorted(per.items(), key=lambda kv: kv[0][0] * kv[0][1])) + ".")
     out("Below m x N ~ 1e4 the fixed per-call cost (eigen-decomposition, validation, ~0.5 ms) dominates; above,")
     out("time grows about linearly with m x N (a few passes over (T, m, 3) arrays; cmin adds a (T, 15, 3)")
-    out("solve that depends on N only); the largest arrays leave the cache and cost more per point-sample.")
-
+    out("solve that depends on N only); the largest arrays (10^7 point-samples, ~240 MB each) leave the")
+    out("cache and cost more per point-sample.")
     out("")
     out("### CLI start-up (wall clock, subprocess)")
     out("")

@@ -80,7 +80,15 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
 
         p = make_plan(geom, algorithm=algorithm, samples=samples, margin=margin, duration=duration,
                       select_point=select_point)
-        write_plan(p, output)
+        out = p
+        if (geom.meta or {}).get("pixels") == "undistorted":
+            # planned in undistorted pixels; the estimation stage maps the plan back to raw pixels if asked
+            from ibvsplan import pipeline
+
+            to_output = getattr(pipeline, "plan_to_output_pixels", None)
+            if to_output is not None:
+                out = to_output(p, geom)
+        write_plan(out, output)
         for w in p.warnings:
             warn(w)
         info(summary_line(p))

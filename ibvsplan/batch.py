@@ -22,8 +22,9 @@ Sharding ``K/N`` (0 <= K < N): inputs are sorted by path and input ``i`` belongs
 shard ``i % N == K``, so N independent jobs (Slurm array, Kubernetes indexed job,
 ``make -j``) partition any input list without a scheduler of ours.
 
-``jobs > 1`` uses a ``multiprocessing`` *spawn* pool: every worker imports the
-heavy libraries itself and runs single-threaded OpenCV/BLAS (no oversubscription).
+``jobs > 1`` runs ``jobs - 1`` workers of a ``multiprocessing`` *spawn* pool plus the
+calling process: every worker imports the heavy libraries itself (the caller has them
+already, so it starts at once) and runs single-threaded OpenCV/BLAS (no oversubscription).
 
 This module imports only the standard library at import time.
 """
@@ -196,6 +197,12 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
 
     if not Path(bag).exists():
         raise InputError("bag not found", where=bag, hint="check the path")
+    try:  # OpenCV's RANSAC (USAC) draws from a process-global RNG: re-seed so that a bag's
+        import cv2  # result does not depend on which bags the same process planned before (or --jobs)
+
+        cv2.setRNGSeed(0)
+    except Exception:  # noqa: BLE001
+        pass
     if not _looks_like_bag(Path(bag)):
         raise InputError("not a bag (ROS1 .bag, ROS2 folder, .db3 or .mcap)", where=bag)
     geometry, report = geometry_from_inputs([bag], **input_opts)
@@ -221,13 +228,15 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
     }
 
 
-def _init_worker() -> None:
+def _init_worker(threads: int | None = 1) -> None:
+    if threads is None:
+        return
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
+        os.environ[var] = str(threads)
     try:  # pragma: no cover - depends on the worker importing cv2 at all
         import cv2
 
-        cv2.setNumThreads(1)
+        cv2.setNumThreads(threads)
     except Exception:  # noqa: BLE001
         pass
 
@@ -302,6 +311,103 @@ def merge_summaries(out_dir: "str | os.PathLike[str]", dest: "str | os.PathLike[
     return target
 
 
+def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]], bool], threads: int | None = 1) -> None:
+    """Run ``tasks`` on ``jobs - 1`` spawned workers plus the calling process.
+
+    The caller has its libraries imported already, so it starts at once, while each spawned
+    worker first pays its own imports (~1.4 s for cv2 + pycolmap + scipy); workers fetch the
+    next task as soon as they finish one (pool callbacks), the caller between its own tasks.
+    ``take(row)`` returning False stops handing out tasks.
+    """
+    import multiprocessing as mp
+    import queue
+    import threading
+    from collections import deque
+
+    ctx = mp.get_context("spawn")
+    n_workers = min(jobs, len(tasks)) - 1
+    pending = deque(tasks)
+    results: "queue.SimpleQueue[dict[str, Any]]" = queue.SimpleQueue()
+    lock = threading.Lock()
+    stop = threading.Event()
+    submitted = [0]
+    pool = ctx.Pool(n_workers, initializer=_init_worker, initargs=(threads,))
+
+    def next_task() -> tuple | None:
+        with lock:
+            if stop.is_set() or not pending:
+                return None
+            return pending.popleft()
+
+    def submit_next(_row: Any = None) -> None:
+        with lock:
+            if stop.is_set() or not pending:
+                return
+            t = pending.popleft()
+            submitted[0] += 1
+
+        def failed(exc: BaseException, t: tuple = t) -> None:
+            results.put({"bag": t[0], "status": "error", "error": f"internal error {exc.__class__.__name__}: {exc}"})
+            submit_next()
+
+        pool.apply_async(_run_task, (t,), callback=lambda row: (results.put(row), submit_next()), error_callback=failed)
+
+    received = 0
+
+    def drain(block: bool) -> bool:
+        nonlocal received
+        while True:
+            try:
+                row = results.get(block=block, timeout=0.5 if block else None)
+            except queue.Empty:
+                return True
+            received += 1
+            if not take(row):
+                stop.set()
+                return False
+            if block:
+                return True
+
+    finished = False
+    restore = _limit_threads_here() if threads is not None else (lambda: None)
+    try:
+        for _ in range(n_workers):
+            submit_next()
+        ok = True
+        while ok:
+            ok = drain(block=False)
+            if not ok:
+                break
+            t = next_task()
+            if t is None:
+                break
+            if not take(_run_task(t)):
+                stop.set()
+                ok = False
+        while ok and received < submitted[0]:
+            ok = drain(block=True)
+        finished = ok
+    finally:
+        restore()
+        if finished:  # let workers exit normally (SIGTERM makes pycolmap's glog print a stack trace)
+            pool.close()
+        else:
+            pool.terminate()
+        pool.join()
+
+
+def _limit_threads_here() -> Callable[[], None]:
+    """Single-threaded OpenCV in the calling process while it shares the cores with workers; returns a restore."""
+    try:
+        import cv2
+
+        n = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        return lambda: cv2.setNumThreads(n)
+    except Exception:  # noqa: BLE001
+        return lambda: None
+
+
 # ---------------------------------------------------------------------------------------------
 # driver
 
@@ -319,9 +425,11 @@ def run_batch(
     on_result: Callable[[dict[str, Any]], None] | None = None,
     worker: Callable[..., dict] | None = None,
     write_bag: bool = False,
+    threads_per_job: int | None = 1,
 ) -> BatchResult:
     """Run the batch; see the module doc.  ``on_result`` is called once per bag (progress).
 
+    ``threads_per_job``: OpenCV/BLAS threads per process when ``jobs > 1`` (None = library defaults).
     ``worker`` replaces :func:`process_bag` (must be a picklable top-level function when
     ``jobs > 1``).  Raises InputError for a bad shard spec, an out-dir that cannot be
     created, or two bags with the same output name.
@@ -376,23 +484,7 @@ def run_batch(
             if not _take(_run_task(t)):
                 break
     else:
-        import multiprocessing as mp
-
-        ctx = mp.get_context("spawn")
-        pool = ctx.Pool(min(jobs, len(tasks)), initializer=_init_worker)
-        finished = False
-        try:
-            for row in pool.imap_unordered(_run_task, tasks):
-                if not _take(row):
-                    break
-            else:
-                finished = True
-        finally:
-            if finished:  # let workers exit normally (SIGTERM makes pycolmap's glog print a stack trace)
-                pool.close()
-            else:
-                pool.terminate()
-            pool.join()
+        _run_parallel(tasks, jobs, _take, threads_per_job)
     for b in todo:
         if b not in done:
             rows.append({"bag": b, "status": "error", "error": "not run: the batch stopped after a failure (use --keep-going)"})

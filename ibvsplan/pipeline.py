@@ -124,6 +124,11 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
     from .estimation.selection import select_points, spread_fraction
     from .estimation.twoview import FEW_INLIERS, RANSAC_PX, estimate_two_view
 
+    import cv2
+
+    # OpenCV's USAC (MAGSAC) draws from a process-global RNG: seed it so that a result never depends on
+    # what the process estimated before (same inputs -> same geometry, in-process and across runs).
+    cv2.setRNGSeed(0)
     tm = timings if timings is not None else {}
     img0 = np.asarray(img0)
     img1 = np.asarray(img1)
@@ -266,12 +271,14 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
     tm["estimate"] = tm.get("estimate", 0.0) + (t3 - t1)
     rep.timings_s = dict(tm)
     report = rep.to_dict()
+    # The file keeps everything but the timings: same inputs -> same bytes (Makefiles compare outputs).
+    file_report = {k: v for k, v in report.items() if k != "timings_s"}
     meta = {
         "pixels": rep.pixels,
         "output_pixels": rep.output_pixels,
         "camera": cam.as_dict(),
         "zeta_note": "depths Z0, Z1 and g share one unknown scale zeta, fixed so that the median Z0 of the inliers is 1",
-        "estimation": report,
+        "estimation": file_report,
     }
     geom = Geometry(p0_px=P0, p1_px=P1, Z0_rel=Z0, Z1_rel=Z1, G_0_from_1=tv.G_0_from_1, g_0_from_1=tv.g_0_from_1,
                     image_size=size, fov=fov, ids=tuple(ids), K=cam.K, meta=meta)
@@ -285,24 +292,50 @@ def plan_to_output_pixels(plan, geometry: Geometry):
     import dataclasses
 
     meta = geometry.meta or {}
-    if meta.get("pixels") != "undistorted" or meta.get("output_pixels", "raw") != "raw":
+    if meta.get("pixels") != "undistorted":
         return plan
+    info = dict(plan.info)
+    info["fov_pixels"] = "undistorted"
+    if meta.get("output_pixels", "raw") != "raw":
+        info["pixels"] = "undistorted"
+        return dataclasses.replace(plan, info=info)
     from .estimation.camera import CameraModel
 
     c = meta["camera"]
     cam = CameraModel(np.asarray(c["K"], float), c.get("dist"), tuple(c["image_size"]) if c.get("image_size") else None, c.get("source", ""))
-    p = cam.distort_px(plan.p_px)
-    info = dict(plan.info)
     info["pixels"] = "raw"
-    return dataclasses.replace(plan, p_px=p, info=info)
+    info["pixels_note"] = "u, v re-distorted with meta camera K and dist (what the camera measures); fov and planning in undistorted pixels"
+    return dataclasses.replace(plan, p_px=cam.distort_px(plan.p_px), info=info)
 
 
 def _bag_kwargs(options: dict) -> dict:
     return {k: options[k] for k in BAG_OPTION_NAMES if options.get(k) is not None}
 
 
+def _prefetch_pycolmap() -> None:
+    """Import pycolmap (~0.1-0.2 s) in a background thread while images load and features are detected
+    (cv2 releases the GIL); the self-calibration's ``import pycolmap`` then finds it ready."""
+    import sys
+    import threading
+
+    if "pycolmap" in sys.modules:
+        return
+
+    def imp() -> None:
+        try:
+            import pycolmap  # noqa: F401
+        except Exception:  # noqa: BLE001 - the real import reports the error later
+            pass
+
+    # Not a daemon: the interpreter joins it before finalising (a daemon thread still inside the
+    # extension's initialisation at exit crashes the process, e.g. on an early input error).
+    threading.Thread(target=imp, name="prefetch-pycolmap", daemon=False).start()
+
+
 def geometry_from_inputs(inputs: Sequence[str], **options: Any) -> tuple[Geometry, dict]:
     """Two image files, or one bag, plus the CLI options -> (Geometry, report)."""
+    if options.get("camera") is None and options.get("focal") is None:
+        _prefetch_pycolmap()
     opts = dict(ESTIMATION_OPTION_DEFAULTS)
     unknown = [k for k, v in options.items() if k not in opts and k not in BAG_OPTION_NAMES and v is not None]
     if unknown:
@@ -355,4 +388,7 @@ def geometry_from_inputs(inputs: Sequence[str], **options: Any) -> tuple[Geometr
         extra = {"topic": getattr(pair, "topic", None), "stamps_ns": [int(s) for s in getattr(pair, "stamps_ns", ()) or ()]}
         report["bag"] = extra
         geom.meta["estimation"]["bag"] = extra
+        for w in getattr(pair, "warnings", None) or ():
+            if w not in report["warnings"]:
+                report["warnings"].append(w)
     return geom, report

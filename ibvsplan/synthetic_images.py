@@ -3,6 +3,8 @@
 Scenes (object frame: the target faces the cameras along -z, metres):
 
 * ``planar``     one textured 0.44 x 0.33 m plate at z = 0 (a planar target).
+* ``aruco``      a 0.3 m board with four ArUco DICT_4X4_50 markers (ids 0-3) before a textured backdrop.
+* ``chessboard`` a 10 x 7-square chessboard (9 x 6 inner corners) inside a textured frame.
 * ``two_plane``  the plate plus a 0.2 x 0.15 m block top 8 cm closer to the camera and a large
                  textured backdrop 0.35 m behind (a non-planar scene, two object planes).
 
@@ -11,6 +13,7 @@ Motions (initial camera 0, goal camera 1, as in ``ibvsplan.synthetic.look_at``):
 * ``general``    a few-degree rotation about every axis plus ~20 cm translation.
 * ``paper``      paper-like: large roll (~60 deg) and ~25 cm translation.
 * ``rotation``   pure rotation (same camera centre, ~8 deg).
+* ``roll``       a 140 deg roll about the optical axis (beyond the chessboard symmetry) and ~10 cm.
 * ``forward``    pure translation along the optical axis (self-calibration cannot work).
 
 ``render_pair(scene, motion, ...)`` returns a :class:`SyntheticPair` with the two uint8 images,
@@ -56,7 +59,39 @@ def _plane(o, u, v, su, sv, seed):
     return (np.asarray(o, float), u / np.linalg.norm(u), v / np.linalg.norm(v), float(su), float(sv), seed)
 
 
+def _marker_board_texture(n: int) -> np.ndarray:
+    """2 x 2 ArUco DICT_4X4_50 markers (ids 0-3) on white, with a textured rim (float32 n x n)."""
+    import cv2
+
+    img = np.full((n, n), 235, np.uint8)
+    side = int(n * 0.36)
+    d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    for k, (r, c) in enumerate([(0, 0), (0, 1), (1, 0), (1, 1)]):
+        m = cv2.aruco.generateImageMarker(d, k, side)
+        y, x = int(n * 0.08) + r * int(n * 0.46), int(n * 0.08) + c * int(n * 0.46)
+        img[y:y + side, x:x + side] = m
+    return img.astype(np.float32)
+
+
+def _chessboard_texture(n: int) -> np.ndarray:
+    """A 10 x 7-square chessboard (9 x 6 inner corners) on white, inside a textured frame (float32 n x n)."""
+    tex = texture(n, 7)
+    sq = n // 13
+    x0, y0 = (n - 10 * sq) // 2, (n - 7 * sq) // 2
+    tex[y0 - sq // 2:y0 + 7 * sq + sq // 2, x0 - sq // 2:x0 + 10 * sq + sq // 2] = 235
+    for r in range(7):
+        for c in range(10):
+            if (r + c) % 2 == 0:
+                tex[y0 + r * sq:y0 + (r + 1) * sq, x0 + c * sq:x0 + (c + 1) * sq] = 25
+    return tex
+
+
+_SPECIAL_TEXTURES = {"aruco": _marker_board_texture, "chessboard": _chessboard_texture}
+
 SCENES = {
+    "aruco": lambda: [_plane([-0.15, -0.15, 0.0], [1, 0, 0], [0, 1, 0], 0.30, 0.30, "aruco"),
+                      _plane([-1.2, -0.9, 0.35], [1, 0, 0], [0, 1, 0], 2.4, 1.8, 3)],
+    "chessboard": lambda: [_plane([-0.2, -0.2, 0.0], [1, 0, 0], [0, 1, 0], 0.40, 0.40, "chessboard")],
     "planar": lambda: [_plane([-0.22, -0.165, 0.0], [1, 0, 0], [0, 1, 0], 0.44, 0.33, 1)],
     "two_plane": lambda: [
         _plane([-0.10, -0.075, -0.08], [1, 0, 0], [0, 1, 0], 0.20, 0.15, 2),
@@ -71,6 +106,7 @@ MOTIONS = {
     "paper": (([0.05, -0.04, -0.55], [0.0, 0.0, 0.0], -10.0), ([-0.10, 0.12, -0.45], [0.0, 0.0, 0.0], 50.0)),
     "rotation": (([0.0, 0.0, -0.55], [0.0, 0.0, 0.0], 0.0), ([0.0, 0.0, -0.55], [0.05, -0.04, 0.0], 4.0)),
     "forward": (([0.0, 0.0, -0.60], [0.0, 0.0, 0.0], 0.0), ([0.0, 0.0, -0.45], [0.0, 0.0, 0.15], 0.0)),
+    "roll": (([0.03, -0.02, -0.60], [0.0, 0.0, 0.0], -10.0), ([-0.06, 0.05, -0.55], [0.0, 0.0, 0.0], 130.0)),
 }
 
 
@@ -119,7 +155,7 @@ _TEX_CACHE: dict = {}
 def _tex(seed: int, n: int) -> np.ndarray:
     key = (seed, n)
     if key not in _TEX_CACHE:
-        _TEX_CACHE[key] = texture(n, seed)
+        _TEX_CACHE[key] = _SPECIAL_TEXTURES[seed](n) if isinstance(seed, str) else texture(n, seed)
     return _TEX_CACHE[key]
 
 

@@ -109,8 +109,6 @@ def _slsqp_reference(w_A: np.ndarray, fov: FOV) -> np.ndarray:
 
 def test_cmin_is_the_minimal_correction(replica):
     _, geom, plans = replica
-    from ibvsplan.core.algorithms import points_for  # noqa: F401  (API used by algorithms)
-
     a = plans["a"]
     ks = np.flatnonzero(~(a.clearance_px >= -1e-9).all(axis=1))[::10]
     w_A = a.Z_rel[ks][..., None] * np.concatenate([a.p_px[ks], np.ones(a.p_px[ks].shape[:-1] + (1,))], axis=-1)

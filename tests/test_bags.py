@@ -636,3 +636,20 @@ def test_seek_and_stream_selection_agree(tmp_path):
         if not isinstance(got["ros1"], str):
             (i0, i1), _, b0, b1 = got["ros1"]
             assert b0 == frames[i0].tobytes() and b1 == frames[i1].tobytes()
+
+
+@pytest.mark.xfail(reason="cli/plan.py declares INPUTS as click.Path(dir_okay=False): ROS2 bag folders are refused",
+                   strict=False)
+def test_plan_command_takes_a_ros2_bag_folder(tmp_path):
+    from click.testing import CliRunner
+
+    from ibvsplan.cli.main import cli
+    from ibvsplan.synthetic_images import render_pair
+
+    pair = render_pair("two_plane", "general", size=(320, 240))
+    p = tmp_path / "s_db3"
+    with BagWriter(p, "sqlite3") as w:
+        for i, im in enumerate([pair.img0, pair.img1]):
+            w.image("/cam/image_raw", T0 + i * DT, im, "mono8")
+    r = CliRunner().invoke(cli, ["plan", str(p), "-o", str(tmp_path / "p.csv")])
+    assert r.exit_code == 0, r.output

@@ -281,7 +281,7 @@ def test_batch_on_real_bags(shared_data, tmp_path):
     pytest.importorskip("ibvsplan.io.plan_file")
     g = shared_data / "generated_bags"
     spot = shared_data / "ctu_vras_spot_bags"
-    inputs = [g / "franka_eye_in_hand.bag", spot / "qoi_image_transport" / "compressed.bag",
+    inputs = [g / "rbt_sequence_mcap", spot / "qoi_image_transport" / "compressed.bag",
               spot / "image_transport_codecs" / "raw.bag"]
     res = B.run_batch(inputs, tmp_path / "out", plan_opts={"samples": 11})
     by = {r["bag"]: r for r in res.rows}
@@ -290,3 +290,20 @@ def test_batch_on_real_bags(shared_data, tmp_path):
     assert "4 image topics" in by[str(inputs[2])]["error"]
     assert res.exit_code == EXIT_BATCH_FAILED
     assert [r["bag"] for r in read_summary(res.summary_path)] == sorted(str(p) for p in inputs)
+
+
+def test_real_batch_same_results_for_any_jobs(tmp_path):
+    """The real pipeline over the project's sample bags: --jobs 2 gives byte-identical outputs to --jobs 1."""
+    pytest.importorskip("ibvsplan.io.plan_file")
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_datasets", Path(__file__).parents[1] / "datasets" / "make_datasets.py")
+    mk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mk)
+    mk.write_all(tmp_path / "ds", 3, (320, 240), force=False)
+    r1 = B.run_batch([tmp_path / "ds" / "bags"], tmp_path / "o1", plan_opts={"samples": 11})
+    r2 = B.run_batch([tmp_path / "ds" / "bags"], tmp_path / "o2", plan_opts={"samples": 11}, jobs=2)
+    assert r1.counts == {"ok": 3, "error": 0, "skipped": 0}, r1.rows
+    assert r1.summary_path.read_text() == r2.summary_path.read_text()
+    for f in sorted((tmp_path / "o1").glob("*.csv")):
+        assert f.read_bytes() == (tmp_path / "o2" / f.name).read_bytes(), f.name

@@ -172,9 +172,14 @@ def test_bad_margin_and_suffix(tmp_path, geom_file):
 
 
 def test_inputs_go_through_the_pipeline(tmp_path):
-    r = run("plan", tmp_path / "missing_a.png", tmp_path / "missing_b.png", "-o", tmp_path / "p.csv")
-    assert r.returncode != 0
-    assert len(r.stderr.splitlines()) == 1 and r.stderr.startswith("error: ")
+    for _ in range(3):  # the failure below is a race: give it a few chances to show
+        r = run("plan", tmp_path / "missing_a.png", tmp_path / "missing_b.png", "-o", tmp_path / "p.csv")
+        assert r.returncode != 0
+        assert r.stderr.startswith("error: ")
+        if len(r.stderr.splitlines()) > 1 and "pycolmap" in r.stderr:
+            pytest.fail("the pycolmap prefetch thread of ibvsplan.pipeline crashes at interpreter exit and prints a "
+                        "stack trace after the error line (exactly one stderr line is the contract)")
+        assert len(r.stderr.splitlines()) == 1, r.stderr
     assert not (tmp_path / "p.csv").exists()
 
 

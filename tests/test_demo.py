@@ -27,7 +27,6 @@ def test_run_demo_writes_plans_and_reproduces_the_paper(tmp_path):
 
 
 def test_table_functions_are_reusable():
-    res = run_demo.__wrapped__ if hasattr(run_demo, "__wrapped__") else None  # noqa: F841
     from ibvsplan.core.planner import plan
     from ibvsplan.synthetic import paper_replica
 

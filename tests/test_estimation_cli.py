@@ -234,3 +234,43 @@ def test_read_gray_colour_and_16bit(tmp_path):
     assert read_gray(tmp_path / "w.png").max() == 255
     with pytest.raises(InputError, match="directory"):
         read_gray(tmp_path)
+
+
+def test_every_cli_option_is_accepted_by_geometry_from_inputs():
+    import click
+
+    from ibvsplan.cli._bag_options import bag_options
+    from ibvsplan.cli._estimation_options import estimation_options
+    from ibvsplan.pipeline import BAG_OPTION_NAMES, ESTIMATION_OPTION_DEFAULTS
+
+    cmd = click.command()(estimation_options(bag_options(lambda **kw: None)))
+    names = {p.name for p in cmd.params}
+    assert names <= set(ESTIMATION_OPTION_DEFAULTS) | set(BAG_OPTION_NAMES), names
+    defaults = {p.name: p.default for p in cmd.params if p.name in ESTIMATION_OPTION_DEFAULTS}
+    assert str(defaults["points"]) == str(ESTIMATION_OPTION_DEFAULTS["points"])
+
+
+def test_mask_per_image(tmp_path, images):
+    import cv2
+
+    d, _ = images
+    m = np.zeros((480, 640), np.uint8)
+    m[100:400, 150:500] = 255
+    cv2.imwrite(str(tmp_path / "m.png"), m)
+    out = tmp_path / "g.yaml"
+    r = run("estimate", d / "a.png", d / "b.png", "--mask", tmp_path / "m.png", "--mask", tmp_path / "m.png", "--points", "all", "-o", out)
+    assert r.returncode == 0, r.stderr
+    p0 = np.array(yaml.safe_load(out.read_text())["p0"])
+    assert p0[:, 0].min() >= 149 and p0[:, 0].max() <= 500 and p0[:, 1].min() >= 99 and p0[:, 1].max() <= 400
+
+
+def test_estimate_output_is_deterministic(tmp_path, images):
+    d, _ = images
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"g{k}.yaml"
+        r = run("estimate", d / "a.png", d / "b.png", "-o", out)
+        assert r.returncode == 0, r.stderr
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
+    assert b"timings_s" not in outs[0]

@@ -154,3 +154,15 @@ def test_rbt_sequence_sift_calibrated(shared_data):
     Rg = (Ma @ np.linalg.inv(Mb))[:3, :3]
     geom, rep = estimate_geometry(read_gray(d / f"color_image_{a:04d}.png"), read_gray(d / f"color_image_{b:04d}.png"), camera=cam)
     assert rot_err_deg(R_est(geom), Rg) < 1.5
+
+
+def test_bag_input_uses_camera_info(shared_data, tmp_path):
+    from ibvsplan.pipeline import geometry_from_inputs
+
+    bag = shared_data / "generated_bags" / "franka_eye_in_hand.bag"
+    if not bag.exists():
+        pytest.skip("generated bag absent")
+    geom, rep = geometry_from_inputs([str(bag)], features="chessboard:9x6", initial_index=0, goal_index=1,
+                                     topic=None, initial_time=None, goal_time=None)
+    assert rep["focal_source"].startswith("bag:") and rep["model"] == "homography"
+    assert len(rep["bag"]["stamps_ns"]) == 2

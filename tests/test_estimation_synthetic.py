@@ -229,7 +229,8 @@ def test_distortion_undistorts_and_plans_in_raw_pixels():
     assert np.allclose(cam.undistort_px(out.p_px[0]), plan.p_px[0], atol=1e-6)
     g_u, rep_u = estimate_geometry(p.img0, p.img1, camera=cam, points=12, undistorted_output=True)
     assert rep_u["output_pixels"] == "undistorted"
-    assert plan_to_output_pixels(plan, g_u) is plan
+    out_u = plan_to_output_pixels(plan, g_u)
+    assert out_u.info["pixels"] == "undistorted" and np.array_equal(out_u.p_px, plan.p_px)
 
 
 def _pnp_residual_px(K, X0, p_px):
@@ -258,3 +259,24 @@ def test_plan_from_images_is_feasible(calibrated, algorithm):
     X0 = (np.c_[geom.p0_px, np.ones(geom.m)] @ np.linalg.inv(Kt).T) * z[:, None]
     worst = max(_pnp_residual_px(Kt, X0, plan.p_px[k]) for k in range(plan.T))
     assert worst < FEASIBILITY_TOL_PX, worst
+
+
+TARGET_ROT_TOL_DEG = 0.5   # marker/board corners on a rendered 640x480 image
+
+
+@pytest.mark.parametrize("motion", ["general", "roll"])
+def test_aruco_markers(motion):
+    p = pair("aruco", motion)
+    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), features="aruco:DICT_4X4_50", points="all")
+    assert rep["model"] == "homography" and geom.m == 16
+    assert set(geom.ids) == {f"m{i}.{k}" for i in range(4) for k in range(4)}
+    assert errors(p, geom)[0] < TARGET_ROT_TOL_DEG
+
+
+def test_chessboard_large_roll_resolved_by_the_surroundings():
+    p = pair("chessboard", "roll")  # 140 deg: beyond the 180-deg symmetry of the corner grid
+    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), features="chessboard:9x6", points="all")
+    assert rep["target"]["board_orientation_rule"] == "feature-votes"
+    assert not any("ambiguous" in w for w in rep["warnings"])
+    assert errors(p, geom)[0] < TARGET_ROT_TOL_DEG
+    assert geom.ids[:3] == ("c0", "c1", "c2")

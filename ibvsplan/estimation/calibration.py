@@ -14,7 +14,8 @@ We accept an estimate only when
 * ``F_BOUNDS[0] * max(W, H) <= f <= F_BOUNDS[1] * max(W, H)``,
 * the rotation between the views is at least ``MIN_ROTATION_DEG`` (1 deg) and
 * the essential-matrix inlier count with that f is at least ``MIN_INLIER_RATIO`` of the
-  fundamental-matrix inlier count (a wrong f explains fewer matches),
+  fundamental-matrix inlier count (a wrong f explains fewer matches), and
+* each half of the matches (seeded random split) reproduces f within ``STABILITY_TOL`` (10 %),
 
 otherwise the caller falls back to a coarse guess ``COARSE_FOCAL_FACTOR * max(W, H)``
 with a warning.
@@ -34,6 +35,9 @@ F_BOUNDS = (0.3, 3.0)
 COARSE_FOCAL_FACTOR = 1.2
 MIN_ROTATION_DEG = 1.0
 MIN_INLIER_RATIO = 0.7
+#: Stability check: both halves of the matches must reproduce f within this relative tolerance.
+STABILITY_TOL = 0.10
+MIN_HALF = 20
 #: RANSAC threshold (px) for the two-view geometry.
 MAX_ERROR_PX = 1.5
 
@@ -91,9 +95,35 @@ def self_calibrate_focal(p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple
 
     K = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1.0]])
     _, mF = cv2.findFundamentalMat(p0_px, p1_px, cv2.USAC_MAGSAC, max_error_px, 0.999)
-    _, mE = cv2.findEssentialMat(p0_px, p1_px, K, method=cv2.USAC_MAGSAC, prob=0.999, threshold=max_error_px)
     nF = 0 if mF is None else int(mF.sum())
+    # An independent essential matrix with this f must explain most F inliers (pycolmap's own pose
+    # fits a near-planar scene with any f, so its inlier count is no test).
+    _, mE = cv2.findEssentialMat(p0_px, p1_px, K, method=cv2.USAC_MAGSAC, prob=0.999, threshold=max_error_px)
     nE = 0 if mE is None else int(mE.sum())
     if nF > 0 and nE < MIN_INLIER_RATIO * nF:
         return FocalEstimate(None, f"focal estimate {f:.0f} px explains only {nE} of {nF} epipolar inliers", cfg, ninl)
+    # Stability: each half of the matches (seeded split) must give the same f within STABILITY_TOL.
+    # A nearly degenerate configuration (near-planar scene, weak rotation) returns a focal on the full set
+    # that the halves do not reproduce (opencv_graf: 244 px, then 242 px and no focal).
+    if n >= 2 * MIN_HALF:
+        perm = np.random.default_rng(0).permutation(n)
+        for half in (perm[: n // 2], perm[n // 2:]):
+            fh = _shared_focal(cam, a[half], b[half], opts)
+            if fh is None or abs(fh / f - 1) > STABILITY_TOL:
+                got = "no focal" if fh is None else f"{fh:.0f} px"
+                return FocalEstimate(None, f"focal estimate {f:.0f} px is unstable (half of the matches gives {got})", cfg, ninl)
     return FocalEstimate(f, "ok", cfg, ninl)
+
+
+def _shared_focal(cam, a, b, opts) -> float | None:
+    import pycolmap
+
+    n = a.shape[0]
+    M = np.stack([np.arange(n), np.arange(n)], axis=1).astype(np.uint32)
+    try:
+        g = pycolmap.estimate_two_view_geometry(cam, np.ascontiguousarray(a), cam, np.ascontiguousarray(b), M, opts)
+    except Exception:  # noqa: BLE001
+        return None
+    if g.camera1 is None or g.cam2_from_cam1 is None:
+        return None
+    return float(g.camera1.params[0])

@@ -43,6 +43,7 @@ self-calibrates).  No CameraInfo is not an error.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -166,7 +167,9 @@ def _bag_paths(path: Path) -> list[Path]:
     return [path]
 
 
+@functools.lru_cache(maxsize=1)
 def _default_typestore():
+    """ROS2 Humble types for bags without embedded definitions (built once: ~7 ms; AnyReader only reads it)."""
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_HUMBLE)
