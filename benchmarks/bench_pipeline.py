@@ -74,16 +74,28 @@ def main() -> None:
         out("")
         out("| features | median s | best s | target s | meets target (best) |")
         out("|---|---:|---:|---:|---|")
-        for feat, target in TARGETS.items():
+        cases = [(feat, [], target) for feat, target in TARGETS.items()]
+        cases += [(feat, ["--focal", "1100"], None) for feat in TARGETS]  # known focal: no pycolmap import
+        for feat, extra, target in cases:
             ts = []
             for _ in range(args.repeat):
                 t0 = time.perf_counter()
                 r = subprocess.run([sys.executable, "-m", "ibvsplan.cli.main", "plan", str(a), str(b), "--features", feat,
-                                    "-o", str(d / f"plan_{feat}.csv")], capture_output=True, text=True)
+                                    *extra, "-o", str(d / f"plan_{feat}.csv")], capture_output=True, text=True)
                 ts.append(time.perf_counter() - t0)
                 if r.returncode != 0:
                     raise SystemExit(f"plan failed: {r.stderr}")
-            out(f"| {feat} | {statistics.median(ts):.3f} | {min(ts):.3f} | {target:g} | {'yes' if min(ts) < target else 'NO'} |")
+            label = feat + (" " + " ".join(extra) if extra else "")
+            verdict = "-" if target is None else ("yes" if min(ts) < target else "NO")
+            out(f"| {label} | {statistics.median(ts):.3f} | {min(ts):.3f} | {'-' if target is None else f'{target:g}'} | {verdict} |")
+        ts = []
+        geo = d / "g.yaml"
+        subprocess.run([sys.executable, "-m", "ibvsplan.cli.main", "estimate", str(a), str(b), "-o", str(geo)], capture_output=True)
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "ibvsplan.cli.main", "plan", "--geometry", str(geo), "-o", str(d / "pg.csv")], capture_output=True)
+            ts.append(time.perf_counter() - t0)
+        out(f"| (reference: `plan --geometry`, no images) | {statistics.median(ts):.3f} | {min(ts):.3f} | - | - |")
         out("")
         out("### Stage breakdown (in-process, best run, seconds)")
         out("")
@@ -97,7 +109,10 @@ def main() -> None:
                 + f" | {best['_matches']} | {best['_inliers']} | {best['_focal']} |")
         out("")
         out("`estimate` = focal self-calibration (pycolmap) + E/H estimation + triangulation + selection. "
-            "The subprocess time also includes Python start-up and imports (~0.3 s for cv2 + pycolmap).")
+            "The subprocess time adds Python start-up and imports: the reference row (`plan --geometry`: "
+            "Python + numpy + the planner) plus cv2 and, for the self-calibration only, pycolmap (~0.1-0.15 s; "
+            "not imported with --camera/--focal, see the `--focal` rows). With ORB the in-process pipeline "
+            "is well under 0.2 s, so the 0.5 s target hinges on start-up time on the shared machine.")
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write is not None:

@@ -11,7 +11,7 @@ import click
 COMMANDS = {
     "plan": ("ibvsplan.cli.plan", "plan", "Plan image-point paths (from a geometry file, an image pair or a bag)."),
     "estimate": ("ibvsplan.cli.estimate", "estimate", "Estimate G, g and depths from two images or a bag."),
-    "batch": ("ibvsplan.cli.batch", "batch", "Plan for many bags or image pairs, one output per input."),
+    "batch": ("ibvsplan.cli.batch", "batch", "Plan for many ROS bags, one plan per bag, make-like skipping."),
     "simulate": ("ibvsplan.cli.simulate", "simulate", "Closed-loop IBVS simulation of plans (paper replica by default)."),
     "render": ("ibvsplan.cli.render", "render", "Draw a plan: image paths over the goal image, camera path."),
     "demo": ("ibvsplan.cli.demo", "demo", "Run the paper-replica scene through every algorithm."),

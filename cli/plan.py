@@ -27,7 +27,7 @@ def summary_line(plan) -> str:
 
 
 @click.command("plan")
-@click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False, allow_dash=False))
+@click.argument("inputs", nargs=-1, type=click.Path(allow_dash=False))
 @click.option("--geometry", "geometry_path", type=click.Path(dir_okay=False, allow_dash=True),
               help="Geometry YAML (p0, p1, Z0, Z1, G, g, image_size[, fov]); '-' = stdin.  "
                    "Without it, INPUTS (two images or one bag) are estimated first.")

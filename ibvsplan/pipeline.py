@@ -132,6 +132,8 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
     tm = timings if timings is not None else {}
     img0 = np.asarray(img0)
     img1 = np.asarray(img1)
+    img0, img1 = (cv2.cvtColor(im, cv2.COLOR_BGR2GRAY) if im.ndim == 3 and im.shape[2] == 3 and im.dtype == np.uint8 else im
+                  for im in (img0, img1))
     for name, im in (("initial", img0), ("goal", img1)):
         if im.ndim != 2 or im.dtype != np.uint8 or min(im.shape) < 16:
             raise InputError(f"the {name} image must be a gray uint8 array of at least 16x16 pixels, got {im.dtype} {im.shape}")

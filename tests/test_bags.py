@@ -638,8 +638,6 @@ def test_seek_and_stream_selection_agree(tmp_path):
             assert b0 == frames[i0].tobytes() and b1 == frames[i1].tobytes()
 
 
-@pytest.mark.xfail(reason="cli/plan.py declares INPUTS as click.Path(dir_okay=False): ROS2 bag folders are refused",
-                   strict=False)
 def test_plan_command_takes_a_ros2_bag_folder(tmp_path):
     from click.testing import CliRunner
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -274,3 +273,33 @@ def test_estimate_output_is_deterministic(tmp_path, images):
         outs.append(out.read_bytes())
     assert outs[0] == outs[1]
     assert b"timings_s" not in outs[0]
+
+
+def test_plan_with_distortion_is_written_in_raw_pixels(tmp_path):
+    import csv
+
+    import cv2
+
+    from ibvsplan.estimation.camera import CameraModel
+    from ibvsplan.synthetic_images import render_pair
+
+    dist = [-0.25, 0.08, 0.0, 0.0, 0.0]
+    p = render_pair("two_plane", "general", dist=dist)
+    cv2.imwrite(str(tmp_path / "a.png"), p.img0)
+    cv2.imwrite(str(tmp_path / "b.png"), p.img1)
+    cam = tmp_path / "cam.yaml"
+    cam.write_text(yaml.safe_dump({"image_width": 640, "image_height": 480,
+                                   "camera_matrix": {"rows": 3, "cols": 3, "data": p.K.ravel().tolist()},
+                                   "distortion_model": "plumb_bob",
+                                   "distortion_coefficients": {"rows": 1, "cols": 5, "data": dist}}))
+    g = tmp_path / "g.yaml"
+    assert run("estimate", tmp_path / "a.png", tmp_path / "b.png", "--camera", cam, "-o", g).returncode == 0
+    geo = yaml.safe_load(g.read_text())
+    assert geo["pixels"] == "undistorted" and geo["output_pixels"] == "raw" and "fov" in geo
+    out = tmp_path / "p.csv"
+    r = run("plan", tmp_path / "a.png", tmp_path / "b.png", "--camera", cam, "-o", out)
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(out.read_text().splitlines()))
+    first = np.array([[float(x["u"]), float(x["v"])] for x in rows if float(x["tau"]) == 0.0])
+    raw_expected = CameraModel(p.K, dist, (640, 480), "t").distort_px(np.array(geo["p0"]))
+    assert np.allclose(first, raw_expected, atol=1e-4)

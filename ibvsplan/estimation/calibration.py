@@ -15,7 +15,7 @@ We accept an estimate only when
 * the rotation between the views is at least ``MIN_ROTATION_DEG`` (1 deg) and
 * the essential-matrix inlier count with that f is at least ``MIN_INLIER_RATIO`` of the
   fundamental-matrix inlier count (a wrong f explains fewer matches), and
-* each half of the matches (seeded random split) reproduces f within ``STABILITY_TOL`` (10 %),
+* each half of the matches (even / odd rows) reproduces f within ``STABILITY_TOL`` (10 %),
 
 otherwise the caller falls back to a coarse guess ``COARSE_FOCAL_FACTOR * max(W, H)``
 with a warning.
@@ -102,12 +102,11 @@ def self_calibrate_focal(p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple
     nE = 0 if mE is None else int(mE.sum())
     if nF > 0 and nE < MIN_INLIER_RATIO * nF:
         return FocalEstimate(None, f"focal estimate {f:.0f} px explains only {nE} of {nF} epipolar inliers", cfg, ninl)
-    # Stability: each half of the matches (seeded split) must give the same f within STABILITY_TOL.
+    # Stability: each half of the matches (even / odd rows) must give the same f within STABILITY_TOL.
     # A nearly degenerate configuration (near-planar scene, weak rotation) returns a focal on the full set
     # that the halves do not reproduce (opencv_graf: 244 px, then 242 px and no focal).
     if n >= 2 * MIN_HALF:
-        perm = np.random.default_rng(0).permutation(n)
-        for half in (perm[: n // 2], perm[n // 2:]):
+        for half in (np.arange(0, n, 2), np.arange(1, n, 2)):  # interleaved split: deterministic, spatially mixed
             fh = _shared_focal(cam, a[half], b[half], opts)
             if fh is None or abs(fh / f - 1) > STABILITY_TOL:
                 got = "no focal" if fh is None else f"{fh:.0f} px"
