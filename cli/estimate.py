@@ -42,12 +42,13 @@ def estimate(inputs, output, **opts):
         save_geometry(geom, output)
         for w in report.get("warnings", []):
             warn(w)
-        info(_summary(report))
+        info(summary_line(report))
 
     run(work)
 
 
-def _summary(r: dict) -> str:
+def summary_line(r: dict) -> str:
+    """One stderr line summarising an estimation report."""
     s = (f"estimate: {r['features']}, {r['matches']} matches, {r['inliers']} inliers ({r['model']}), "
          f"{r['points']} points; theta {r['theta_deg']:.1f} deg; residual median {r['residual_median_px']:.2f} px; "
          f"f {r['focal_px']:.1f} px ({r['focal_source']})")

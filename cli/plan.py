@@ -74,7 +74,12 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
         else:
             from ibvsplan.pipeline import geometry_from_inputs
 
-            geom, _report = geometry_from_inputs(list(inputs), **input_opts)
+            from .estimate import summary_line as estimate_summary
+
+            geom, report = geometry_from_inputs(list(inputs), **input_opts)
+            for w in report.get("warnings", []):
+                warn(w)
+            info(estimate_summary(report))
         from ibvsplan.core.planner import plan as make_plan
         from ibvsplan.io.plan_file import write_plan
 

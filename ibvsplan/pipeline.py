@@ -259,7 +259,10 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
     if tv.theta_deg > 170.0:
         warnings.append(f"rotation angle {tv.theta_deg:.1f} deg is near 180 deg: the interpolation of G is ill-conditioned")
     if not corr.exact and rep.inliers < FEW_INLIERS:
-        warnings.append(f"only {rep.inliers} inliers: the estimate may be unreliable (try --features sift, a --roi, or a target)")
+        tip = "a --roi, or a target (chessboard:COLSxROWS, aruco:DICT, apriltag:FAMILY)"
+        if features != "sift":
+            tip = "--features sift, " + tip
+        warnings.append(f"only {rep.inliers} inliers: the estimate may be unreliable (try {tip})")
     if rep.spread < 0.05:
         warnings.append(f"poor spread: the kept points cover {100 * rep.spread:.1f} % of the initial image")
     if rep.residual_median_px > 2.0:

@@ -51,10 +51,15 @@ def select_points(p0_px: np.ndarray, p1_px: np.ndarray, residual_px: np.ndarray 
     first = int(np.argmax(np.linalg.norm(X - X.mean(0), axis=1)))
     chosen = [first]
     d = np.linalg.norm(X - X[first], axis=1)
+    d[first] = -1.0
     for _ in range(n - 1):
         k = int(np.argmax(d))
+        if d[k] <= 0.0:
+            # only duplicates of chosen points are left: never pick a point twice (ids must be unique)
+            break
         chosen.append(k)
         d = np.minimum(d, np.linalg.norm(X - X[k], axis=1))
+        d[chosen] = -1.0
     return np.sort(cand[chosen])
 
 
