@@ -7,7 +7,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= demo_out
 
-.PHONY: install demo test bench clean
+.PHONY: install demo test bench datasets pipeline clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,10 +23,20 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# sample bags and an image pair, made by the project's own code (deterministic; not committed)
+datasets/truth.yaml: datasets/make_datasets.py $(STAMP)
+	$(BIN)/python datasets/make_datasets.py --force
+
+datasets: datasets/truth.yaml
+
+# the worked Makefile example: sample bags + image pair -> estimate -> plan -> render
+pipeline: datasets
+	$(MAKE) -f datasets/Makefile.example -j2 IBVSPLAN=$(abspath $(BIN))/ibvsplan
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_plan.py
 	$(BIN)/python benchmarks/bench_pipeline.py
 	$(BIN)/python benchmarks/bench_batch.py
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache build *.egg-info
+	rm -rf $(VENV) $(OUT) .pytest_cache build *.egg-info datasets/bags datasets/pairs datasets/out datasets/truth.yaml

@@ -20,6 +20,7 @@ from .types import FOV, Geometry, Margins
 
 __all__ = [
     "Scene",
+    "TwoPoses",
     "project",
     "look_at",
     "rotation_from_axis_angle",
@@ -94,8 +95,29 @@ def project(K: np.ndarray, cMo: np.ndarray, X_obj: np.ndarray) -> tuple[np.ndarr
     return w[..., :2] / w[..., 2:3], Z
 
 
+class TwoPoses:
+    """Mixin for anything with ``cMo_0`` and ``cMo_1`` (4, 4): the paper's relative motion (eq. 2)."""
+
+    cMo_0: np.ndarray
+    cMo_1: np.ndarray
+
+    @property
+    def T_0_from_1(self) -> np.ndarray:
+        """(4, 4): x^0 = R x^1 + t (paper eq. 2)."""
+        return self.cMo_0 @ np.linalg.inv(self.cMo_1)
+
+    @property
+    def R_0_from_1(self) -> np.ndarray:
+        return self.T_0_from_1[:3, :3]
+
+    @property
+    def t_0_from_1(self) -> np.ndarray:
+        """Goal camera centre in frame 0 (metres)."""
+        return self.T_0_from_1[:3, 3]
+
+
 @dataclass(frozen=True)
-class Scene:
+class Scene(TwoPoses):
     """A two-view scene with full ground truth.
 
     Attributes: K (3, 3), image_size (w, h), X_obj (m, 3) metres, cMo_0 / cMo_1 (4, 4),
@@ -113,20 +135,6 @@ class Scene:
     edges: tuple[tuple[int, int], ...] = ()
     name: str = "scene"
     info: Mapping[str, Any] = field(default_factory=dict)
-
-    @property
-    def T_0_from_1(self) -> np.ndarray:
-        """(4, 4): x^0 = R x^1 + t (paper eq. 2)."""
-        return self.cMo_0 @ np.linalg.inv(self.cMo_1)
-
-    @property
-    def R_0_from_1(self) -> np.ndarray:
-        return self.T_0_from_1[:3, :3]
-
-    @property
-    def t_0_from_1(self) -> np.ndarray:
-        """Goal camera centre in frame 0 (metres)."""
-        return self.T_0_from_1[:3, 3]
 
     @property
     def rotation_deg(self) -> float:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .synthetic import look_at, rotation_from_axis_angle
+from .synthetic import TwoPoses, look_at, rotation_from_axis_angle
 
 __all__ = ["SyntheticPair", "render_pair", "render_view", "texture", "SCENES", "MOTIONS"]
 
@@ -111,7 +111,7 @@ MOTIONS = {
 
 
 @dataclass
-class SyntheticPair:
+class SyntheticPair(TwoPoses):
     img0: np.ndarray
     img1: np.ndarray
     K: np.ndarray
@@ -122,18 +122,6 @@ class SyntheticPair:
     depth1: np.ndarray
     scene: str
     motion: str
-
-    @property
-    def T_0_from_1(self) -> np.ndarray:
-        return self.cMo_0 @ np.linalg.inv(self.cMo_1)
-
-    @property
-    def R_0_from_1(self) -> np.ndarray:
-        return self.T_0_from_1[:3, :3]
-
-    @property
-    def t_0_from_1(self) -> np.ndarray:
-        return self.T_0_from_1[:3, 3]
 
     @property
     def image_size(self) -> tuple[int, int]:

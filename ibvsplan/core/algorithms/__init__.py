@@ -30,7 +30,7 @@ import numpy as np
 
 from ...types import FOV
 
-__all__ = ["ALGORITHMS", "PlanContext", "AlgorithmResult", "DEFAULT_ALGORITHM", "points_for", "model_points", "apply_G", "clearance"]
+__all__ = ["ALGORITHMS", "PlanContext", "AlgorithmResult", "DEFAULT_ALGORITHM", "points_for", "model_points", "apply_G", "clearance", "corrected_plan"]
 
 DEFAULT_ALGORITHM = "cmin"
 
@@ -99,6 +99,22 @@ def clearance(fov: FOV, p_px: np.ndarray) -> np.ndarray:
     """Signed distance (px) to the nearest FOV border, like ``FOV.clearance`` but without stacking (speed)."""
     u, v = p_px[..., 0], p_px[..., 1]
     return np.minimum(np.minimum(u - fov.u_min, fov.u_max - u), np.minimum(v - fov.v_min, fov.v_max - v))
+
+
+def corrected_plan(ctx: PlanContext, correction: Callable[[np.ndarray, FOV], np.ndarray]) -> AlgorithmResult:
+    """Algorithm A plus a visibility correction (eq. 7): ``g = g_A + G(tau) delta``, ``w = w_A - delta``.
+
+    ``correction(w_A (T, m, 3), fov) -> delta (T, 3)`` is what distinguishes c from cmin.
+    """
+    from .a import g_straight
+
+    g_A = g_straight(ctx)
+    w_A = points_for(ctx, g_A)
+    delta = correction(w_A, ctx.fov)
+    g_tau = g_A + apply_G(ctx.G_tau, delta)
+    corrected = np.any(delta != 0.0, axis=1)
+    return AlgorithmResult(g_tau=g_tau, delta_g=delta, info={"corrected_samples": int(corrected.sum())},
+                           w=w_A - delta[:, None, :])
 
 
 def _registry() -> dict[str, Callable[[PlanContext], AlgorithmResult]]:

@@ -25,8 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import AlgorithmResult, PlanContext, apply_G, clearance, points_for
-from .a import g_straight
+from . import AlgorithmResult, PlanContext, clearance, corrected_plan
 
 NAME = "c"
 
@@ -66,10 +65,4 @@ def correction_c(w_A: np.ndarray, fov, tol_px: float = 1e-9) -> np.ndarray:
 
 
 def plan_g(ctx: PlanContext) -> AlgorithmResult:
-    g_A = g_straight(ctx)
-    w_A = points_for(ctx, g_A)
-    delta = correction_c(w_A, ctx.fov)
-    g_tau = g_A + apply_G(ctx.G_tau, delta)
-    corrected = np.any(delta != 0.0, axis=1)
-    return AlgorithmResult(g_tau=g_tau, delta_g=delta, info={"corrected_samples": int(corrected.sum())},
-                           w=w_A - delta[:, None, :])
+    return corrected_plan(ctx, correction_c)

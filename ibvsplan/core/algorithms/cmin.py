@@ -34,8 +34,7 @@ from itertools import combinations
 
 import numpy as np
 
-from . import AlgorithmResult, PlanContext, apply_G, points_for
-from .a import g_straight
+from . import AlgorithmResult, PlanContext, corrected_plan
 
 NAME = "cmin"
 
@@ -109,10 +108,4 @@ def correction_cmin(w_A: np.ndarray, fov, rel_tol: float = 1e-10) -> np.ndarray:
 
 
 def plan_g(ctx: PlanContext) -> AlgorithmResult:
-    g_A = g_straight(ctx)
-    w_A = points_for(ctx, g_A)
-    delta = correction_cmin(w_A, ctx.fov)
-    g_tau = g_A + apply_G(ctx.G_tau, delta)
-    corrected = np.any(delta != 0.0, axis=1)
-    return AlgorithmResult(g_tau=g_tau, delta_g=delta, info={"corrected_samples": int(corrected.sum())},
-                           w=w_A - delta[:, None, :])
+    return corrected_plan(ctx, correction_cmin)
