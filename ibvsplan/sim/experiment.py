@@ -126,7 +126,11 @@ def summary_rows(exp: Experiment) -> list[dict[str, Any]]:
     return rows
 
 
-def _fmt(v: Any) -> str:
+#: decimals per column (sub-pixel convergence errors need more than clearances and lengths)
+_DECIMALS = {"final_err_px": 3, "fig8_mean_px": 3, "fig8_max_px": 3}
+
+
+def _fmt(v: Any, decimals: int = 1) -> str:
     if v is None:
         return "-"
     if isinstance(v, bool):
@@ -134,7 +138,7 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         if not np.isfinite(v):
             return str(v)
-        return f"{v:.3f}" if abs(v) < 10 else f"{v:.1f}"
+        return f"{v:.{decimals}f}"
     return str(v)
 
 
@@ -146,7 +150,7 @@ def format_table(exp: Experiment) -> str:
             "fov_clear_px": "fov clr px", "max_track_err_px": "max err px", "final_err_px": "final px",
             "path_len": f"path {lu}", "max_dev": f"dev {lu}", "fig8_mean_px": "fig8 mean", "fig8_max_px": "fig8 max",
             "failure": "note"}
-    cells = [[head[c] for c in TABLE_COLUMNS]] + [[_fmt(r[c]) for c in TABLE_COLUMNS] for r in rows]
+    cells = [[head[c] for c in TABLE_COLUMNS]] + [[_fmt(r[c], _DECIMALS.get(c, 1)) for c in TABLE_COLUMNS] for r in rows]
     widths = [max(len(row[i]) for row in cells) for i in range(len(TABLE_COLUMNS))]
     lines = ["  ".join(c.ljust(w) if i in (0, len(widths) - 1) else c.rjust(w) for i, (c, w) in enumerate(zip(row, widths))).rstrip()
              for row in cells]
