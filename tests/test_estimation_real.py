@@ -100,6 +100,9 @@ def test_graffiti_matches_agree_with_ground_truth_homography(shared_data):
     q = np.c_[geom.p0_px, np.ones(geom.m)] @ Hgt.T
     err = np.linalg.norm(q[:, :2] / q[:, 2:] - geom.p1_px, axis=1)
     assert rep["inliers"] > 200
+    # a planar wall: the essential matrix fits it too (with more, 1-D, inliers), the reconstruction tells
+    assert rep["model"] == "homography"
+    assert any("onto one plane" in w for w in rep["warnings"])
     assert np.median(err) < GRAF_MATCH_TOL_PX
     assert rep["focal_source"] == "coarse-guess" and rep["warnings"]
 

@@ -23,6 +23,11 @@ Model choice (documented rule):
       the goal frame, the usual IBVS goal view); ``homography_solution`` = "auto" or 1 takes
       the first, 2 the other.  Both are reported, and the ambiguity is a warning.
 2. Otherwise an essential matrix (MAGSAC), relative pose, triangulation with cheirality.
+   If the triangulated inliers lie on one plane (median off-plane distance below
+   ``PLANE_REL_TOL`` of the depth, or below the triangulation noise when that is at most
+   4 x ``PLANE_REL_TOL``), the scene is planar after
+   all (an essential matrix always fits a plane, and its 1-D error often admits more matches
+   than the homography's 2-D one): go to 1.
    If the median triangulation angle is below ``MIN_PARALLAX_DEG``, depths are unobservable:
    ``g = 0`` with a warning (G from the rotation).
 
@@ -41,6 +46,9 @@ __all__ = ["TwoViewResult", "estimate_two_view", "PLANAR_RATIO", "MIN_PARALLAX_D
 
 PLANAR_RATIO = 0.85
 MIN_PARALLAX_DEG = 0.5
+#: triangulated points whose median off-plane distance is below this fraction of their depth
+#: (or below the triangulation noise, 2 x threshold/f / parallax) make the scene planar
+PLANE_REL_TOL = 0.005
 RANSAC_PX = 1.5
 ROTATION_TRANSFER_PX = 1.0
 EIG_UNIT_TOL = 0.01
@@ -235,6 +243,21 @@ def estimate_two_view(p0_px: np.ndarray, p1_px: np.ndarray, K: np.ndarray, *, K_
     r0 /= np.linalg.norm(r0, axis=1, keepdims=True)
     parallax = float(np.degrees(np.median(np.arccos(np.clip((r1 * r0).sum(1), -1, 1)))))
     theta = rotation_angle_deg(R)
+    if parallax >= MIN_PARALLAX_DEG and nH >= MIN_INLIERS_H:
+        # relative depth noise of a triangulated point: (pixel threshold / f) / parallax angle
+        noise = 2.0 * (thr / float(K[0, 0])) / np.radians(parallax)
+        off = _off_plane_fraction(X0)
+        # too little parallax to tell a plane from a shallow scene: keep the essential matrix
+        if noise <= 4 * PLANE_REL_TOL and off < max(PLANE_REL_TOL, noise):
+            # An essential matrix always fits a planar scene (E is then not unique), often with more
+            # inliers than the homography because its error is 1-D: the reconstruction tells.
+            warnings.append(f"the {idx.size} essential-matrix inliers triangulate onto one plane (median off-plane "
+                            f"distance {100 * off:.2f} % of the depth): treating the scene as planar")
+            rot, R_rot, why = _rotation_only(H, K, K_trusted, p0[inlH], p1[inlH], thr)
+            if rot:
+                return _rotation_result(H, K, R_rot, p0, p1, inlH, nE, nH, warnings + [
+                    f"the views are related by a pure rotation ({why}): depths and translation are unobservable, planning with g = 0"])
+            return _planar_result(H, K, p0, p1, inlH, nE, nH, homography_solution, warnings)
     if parallax < MIN_PARALLAX_DEG:
         warnings.append(f"small parallax (median {parallax:.2f} deg): depths are unobservable, planning with g = 0")
         res_rot = _rotation_result(_normalise_det(K @ R @ Ki), K, R, p0, p1, inl, nE, nH, warnings)
@@ -246,6 +269,13 @@ def estimate_two_view(p0_px: np.ndarray, p1_px: np.ndarray, K: np.ndarray, *, K_
         model="essential", R_0_from_1=R, t_0_from_1=tz, G_0_from_1=K @ R @ Ki, g_0_from_1=K @ tz, inliers=idx,
         Z0_rel=X0[:, 2] * s, Z1_rel=X1[:, 2] * s, residual_px=res, theta_deg=theta, num_inliers_E=nE, num_inliers_H=nH,
         parallax_deg=parallax, warnings=warnings)
+
+
+def _off_plane_fraction(X: np.ndarray) -> float:
+    """Median distance of 3D points X (N, 3) to their total-least-squares plane, relative to their median depth."""
+    c = np.median(X, axis=0)
+    n = np.linalg.svd(X - c, full_matrices=False)[2][-1]
+    return float(np.median(np.abs((X - c) @ n)) / max(float(np.median(np.abs(X[:, 2]))), 1e-12))
 
 
 def _rotation_result(H, K, R, p0, p1, inl, nE, nH, warnings):
