@@ -14,6 +14,7 @@ from typing import Callable, NoReturn, TypeVar
 
 import click
 
+from ibvsplan._signals import Terminated
 from ibvsplan.errors import EXIT_INTERNAL, IbvsplanError
 
 T = TypeVar("T")
@@ -44,6 +45,9 @@ def run(fn: Callable[[], T]) -> T:
     except KeyboardInterrupt:
         click.echo("error: interrupted", err=True)
         sys.exit(130)
+    except Terminated:
+        click.echo("error: terminated (SIGTERM); outputs written so far are complete, nothing is half-written", err=True)
+        sys.exit(143)
     except (click.exceptions.Exit, click.ClickException, SystemExit):
         raise
     except BrokenPipeError:
@@ -60,3 +64,32 @@ def run(fn: Callable[[], T]) -> T:
             err=True,
         )
         sys.exit(EXIT_INTERNAL)
+
+
+def check_with(target: str) -> Callable:
+    """A click callback validating an option with the library's parser ``"module:function"``.
+
+    The parser is imported only when the option is given.  Its IbvsplanError becomes a click
+    BadParameter, i.e. a usage error (exit 2) naming the option; the value itself is passed on unchanged.
+    """
+
+    def callback(ctx: click.Context, param: click.Parameter, value):  # noqa: ANN001, ANN202
+        if value is None or value == () or value == "":
+            return value
+        if ctx.get_parameter_source(param.name) == click.core.ParameterSource.DEFAULT:
+            return value  # defaults are valid; and `plan --geometry` must not import the estimation stack
+        import importlib
+
+        module, _, fn = target.partition(":")
+        parse = importlib.import_module(module)
+        for name in fn.split("."):
+            parse = getattr(parse, name)
+        for v in value if isinstance(value, tuple) else (value,):
+            try:
+                parse(v)
+            except IbvsplanError as exc:
+                msg = exc.what + (f"; {exc.hint}" if exc.hint else "")
+                raise click.BadParameter(msg, ctx=ctx, param=param) from None
+        return value
+
+    return callback

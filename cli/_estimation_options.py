@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import click
 
+from ._common import check_with
+
 
 def estimation_options(f):
     """Decorator adding --camera, --focal, --principal-point, --features, --matches, --roi, --mask,
@@ -24,15 +26,17 @@ def estimation_options(f):
         click.option("--principal-point", default=None, metavar="U,V",
                      help="Principal point in pixels (OpenCV origin). [default: calibration, else the image centre]"),
         click.option("--features", default="sift", show_default=True, metavar="KIND",
+                     callback=check_with("ibvsplan.pipeline:check_features"),
                      help="sift | orb | chessboard:COLSxROWS (inner corners, e.g. chessboard:9x6) | "
                           "aruco:DICT (e.g. aruco:DICT_4X4_50) | apriltag:FAMILY (e.g. apriltag:36h11)."),
         click.option("--matches", type=click.Path(dir_okay=False), default=None, metavar="FILE",
                      help="CSV of correspondences (header u0,v0,u1,v1[,id]; raw pixels); skips detection."),
-        click.option("--roi", multiple=True, metavar="X,Y,W,H",
+        click.option("--roi", multiple=True, metavar="X,Y,W,H", callback=check_with("ibvsplan.pipeline:parse_roi"),
                      help="Region of interest (pixels) for detection; once = both images, twice = initial then goal."),
         click.option("--mask", multiple=True, type=click.Path(dir_okay=False), metavar="FILE",
                      help="Mask image (non-zero = use) for detection; once = both images, twice = initial then goal."),
         click.option("--points", default="12", show_default=True, metavar="N|all",
+                     callback=check_with("ibvsplan.pipeline:parse_points"),
                      help="Number of well-spread inlier points to plan for, or 'all'."),
         click.option("--homography-solution", default="auto", show_default=True, metavar="auto|1|2",
                      help="Planar scenes: which of the two valid homography decompositions to use "

@@ -7,7 +7,7 @@ import sys
 import click
 
 from ._bag_options import BAG_OPTION_NAMES, bag_options
-from ._common import info, run
+from ._common import check_with, info, run
 from ._estimation_options import estimation_options
 
 PLAN_OPTS = ("algorithm", "samples", "margin", "duration", "select_point")
@@ -40,6 +40,7 @@ Examples:
 @click.option(
     "--shard",
     metavar="K/N",
+    callback=check_with("ibvsplan.batch:parse_shard"),
     default=None,
     help="Process only shard K of N (0-based): the sorted inputs i with i % N == K. "
     "The summary is then DIR/summary-K-of-N.csv.",
@@ -54,7 +55,7 @@ Examples:
 @click.option("--algorithm", "-a", type=click.Choice(ALGORITHM_NAMES), default=None,
               help="Planning algorithm, as in `ibvsplan plan`. [default: cmin]")
 @click.option("--samples", "-n", type=click.IntRange(min=2), default=None, help="Samples of tau, as in `ibvsplan plan`. [default: 101]")
-@click.option("--margin", default=None, metavar="PX|L,R,T,B", help="FOV safety margin in px, as in `ibvsplan plan`. [default: 20]")
+@click.option("--margin", default=None, callback=check_with("ibvsplan.types:Margins.parse"), metavar="PX|L,R,T,B", help="FOV safety margin in px, as in `ibvsplan plan`. [default: 20]")
 @click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="S",
               help="Time each plan over S seconds (adds a t column), as in `ibvsplan plan`.")
 @click.option("--select-point", default=None, metavar="I", help="Algorithm b: the point on a straight image line.")

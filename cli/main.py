@@ -52,7 +52,25 @@ def cli() -> None:
 
 
 def main() -> None:
-    cli(prog_name="ibvsplan")
+    """Console script: click without its multi-line usage errors (one `error:` line, exit 2)."""
+    import sys
+
+    from ibvsplan._signals import install
+
+    install()
+    try:
+        rv = cli.main(prog_name="ibvsplan", standalone_mode=False)
+    except click.exceptions.UsageError as exc:
+        where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else " (see 'ibvsplan --help')"
+        click.echo("error: " + " ".join(exc.format_message().split()) + where, err=True)
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        click.echo("error: aborted", err=True)
+        sys.exit(130)
+    except click.ClickException as exc:
+        click.echo("error: " + " ".join(exc.format_message().split()), err=True)
+        sys.exit(exc.exit_code)
+    sys.exit(rv if isinstance(rv, int) else 0)
 
 
 if __name__ == "__main__":  # pragma: no cover

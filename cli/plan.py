@@ -9,7 +9,7 @@ from __future__ import annotations
 import click
 
 from ._bag_options import bag_options
-from ._common import info, run, warn
+from ._common import check_with, info, run, warn
 from ._estimation_options import estimation_options
 
 ALGORITHM_NAMES = ("a", "b", "c", "cmin")
@@ -36,7 +36,7 @@ def summary_line(plan) -> str:
                    "c: the paper's algorithm C; cmin: continuous minimal visibility correction.")
 @click.option("--samples", "-n", type=click.IntRange(min=2), default=101, show_default=True,
               help="Number of tau samples (including tau = 0 and 1).")
-@click.option("--margin", default=None, metavar="PX|L,R,T,B",
+@click.option("--margin", default=None, callback=check_with("ibvsplan.types:Margins.parse"), metavar="PX|L,R,T,B",
               help="Safety margin inside the FOV, one value or left,right,top,bottom px (paper: 100,100,100,50); 0 = none.  [default: 20]")
 @click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="S",
               help="Time the plan over S seconds (quintic profile, zero velocity at both ends); adds a t column.")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import info, run, warn
+from ._common import check_with, info, run, warn
 
 ALGORITHM_NAMES = ("a", "b", "c", "cmin")
 
@@ -51,7 +51,7 @@ def _algorithms(ctx, param, value):  # noqa: ANN001 - click callback
 @click.option("--feed-forward/--no-feed-forward", default=True, show_default=True,
               help="Add L^+ ds*/dt of the moving reference.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of pixel and depth noise.")
-@click.option("--margin", default=None, metavar="PX|L,R,T,B",
+@click.option("--margin", default=None, callback=check_with("ibvsplan.types:Margins.parse"), metavar="PX|L,R,T,B",
               help="Planner safety margin (default: the paper's 100,100,100,50 for the replica, 20 px for a geometry file).")
 @click.option("--samples", "-n", type=click.IntRange(min=2), default=101, show_default=True, help="tau samples per plan.")
 @click.option("--fig8/--no-fig8", default=True, show_default=True,
@@ -131,8 +131,9 @@ def write_outputs(exp, out_dir: str, edges=()) -> list[str]:  # noqa: ANN001 - E
     from ibvsplan.io.atomic import write_text_atomic
     from ibvsplan.sim.experiment import TABLE_COLUMNS, summary_rows
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from ibvsplan.io.atomic import ensure_dir
+
+    out = ensure_dir(out_dir)
     files: list[str] = []
 
     def csv_text(header, rows) -> str:

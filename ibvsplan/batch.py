@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from .errors import EXIT_BATCH_FAILED, EXIT_OK, IbvsplanError, InputError
+from .io.atomic import ensure_dir
 
 __all__ = [
     "SUMMARY_COLUMNS",
@@ -229,6 +230,12 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
 
 
 def _init_worker(threads: int | None = 1) -> None:
+    import signal
+
+    from ._signals import quiet_exit_on_sigterm
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent reports it
+    quiet_exit_on_sigterm()
     if threads is None:
         return
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -445,11 +452,7 @@ def run_batch(
                 hint="rename one, or run them into different --out-dir",
             )
         names[n] = b
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output directory ({exc.strerror})", where=str(out)) from None
+    out = ensure_dir(out_dir)
     summary_path = out / summary_name(shard_t)
     previous = read_summary(summary_path)
     input_opts = dict(input_opts or {})
@@ -479,18 +482,25 @@ def run_batch(
             on_result(row)
         return row["status"] != "error" or keep_going
 
-    if jobs <= 1 or len(tasks) <= 1:
-        for t in tasks:
-            if not _take(_run_task(t)):
-                break
-    else:
-        _run_parallel(tasks, jobs, _take, threads_per_job)
-    for b in todo:
-        if b not in done:
-            rows.append({"bag": b, "status": "error", "error": "not run: the batch stopped after a failure (use --keep-going)"})
-
+    from ._signals import Terminated
     from .io.atomic import write_text_atomic
 
-    write_text_atomic(summary_path, format_summary(rows))
+    why = "not run: the batch stopped after a failure (use --keep-going)"
+    try:
+        if jobs <= 1 or len(tasks) <= 1:
+            for t in tasks:
+                if not _take(_run_task(t)):
+                    break
+        else:
+            _run_parallel(tasks, jobs, _take, threads_per_job)
+    except (Terminated, KeyboardInterrupt):
+        # cancelled (scheduler, Ctrl-C): keep a truthful summary of what was done, then re-raise
+        why = "not run: the batch was cancelled"
+        raise
+    finally:
+        for b in todo:
+            if b not in done:
+                rows.append({"bag": b, "status": "error", "error": why})
+        write_text_atomic(summary_path, format_summary(rows))
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "error", "skipped")}
     return BatchResult(rows=sorted(rows, key=lambda r: r["bag"]), summary_path=summary_path, counts=counts)

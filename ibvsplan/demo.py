@@ -65,8 +65,9 @@ def run_demo(out_dir: "str | Path" = "demo_out", samples: int = 101, scene: Scen
 
     Returns {"scene", "geometry", "plans" (name -> Plan), "rows", "table", "files"}.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from ibvsplan.io.atomic import ensure_dir
+
+    out = ensure_dir(out_dir)
     scene = scene if scene is not None else paper_replica()
     geom = scene.geometry(zeta=1.0)
     files = [out / "geometry.yaml"]

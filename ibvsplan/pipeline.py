@@ -57,6 +57,20 @@ def parse_roi(spec) -> tuple[float, float, float, float] | None:
     return tuple(vals)  # type: ignore[return-value]
 
 
+def check_features(spec: str) -> str:
+    """Validate a ``--features`` spelling (sift, orb, chessboard:CxR, aruco:DICT, apriltag:FAMILY)."""
+    from .estimation.features import FEATURE_KINDS
+    from .estimation.targets import is_target_spec, parse_target
+
+    s = str(spec).strip()
+    if is_target_spec(s):
+        parse_target(s)
+    elif s.lower() not in FEATURE_KINDS:
+        raise InputError(f"unknown feature detector {s!r}",
+                         hint="use sift, orb, chessboard:COLSxROWS, aruco:DICT_4X4_50 or apriltag:36h11")
+    return s
+
+
 def parse_points(spec) -> int | None:
     """``--points N|all`` -> N or None (all)."""
     if spec is None:
@@ -317,30 +331,8 @@ def _bag_kwargs(options: dict) -> dict:
     return {k: options[k] for k in BAG_OPTION_NAMES if options.get(k) is not None}
 
 
-def _prefetch_pycolmap() -> None:
-    """Import pycolmap (~0.1-0.2 s) in a background thread while images load and features are detected
-    (cv2 releases the GIL); the self-calibration's ``import pycolmap`` then finds it ready."""
-    import sys
-    import threading
-
-    if "pycolmap" in sys.modules:
-        return
-
-    def imp() -> None:
-        try:
-            import pycolmap  # noqa: F401
-        except Exception:  # noqa: BLE001 - the real import reports the error later
-            pass
-
-    # Not a daemon: the interpreter joins it before finalising (a daemon thread still inside the
-    # extension's initialisation at exit crashes the process, e.g. on an early input error).
-    threading.Thread(target=imp, name="prefetch-pycolmap", daemon=False).start()
-
-
 def geometry_from_inputs(inputs: Sequence[str], **options: Any) -> tuple[Geometry, dict]:
     """Two image files, or one bag, plus the CLI options -> (Geometry, report)."""
-    if options.get("camera") is None and options.get("focal") is None:
-        _prefetch_pycolmap()
     opts = dict(ESTIMATION_OPTION_DEFAULTS)
     unknown = [k for k, v in options.items() if k not in opts and k not in BAG_OPTION_NAMES and v is not None]
     if unknown:

@@ -217,7 +217,7 @@ def test_cli_exit_codes_and_messages(tmp_path, bag_set, cli_fake):
     r = cli_fake([*good, bad["qoi"], "--out-dir", out, "-q"])
     assert r.exit_code == 1 and r.output == ""
     r = cli_fake([good[0], "--out-dir", out, "--shard", "3/2"])
-    assert r.exit_code == 3 and "shard 3/2 is out of range" in r.output
+    assert r.exit_code == 2 and "shard 3/2 is out of range" in r.output  # a bad option value is a usage error
     r = cli_fake([good[0], "--out-dir", out, "--algorithm", "zzz"])
     assert r.exit_code == 2
     r = cli_fake(["--out-dir", out])
@@ -307,3 +307,38 @@ def test_real_batch_same_results_for_any_jobs(tmp_path):
     assert r1.summary_path.read_text() == r2.summary_path.read_text()
     for f in sorted((tmp_path / "o1").glob("*.csv")):
         assert f.read_bytes() == (tmp_path / "o2" / f.name).read_bytes(), f.name
+
+
+def test_sigterm_cancels_cleanly_with_a_truthful_summary(tmp_path):
+    """What Slurm/Kubernetes send on cancel: one error line, exit 143, complete outputs only, a summary
+    that marks the rest as cancelled (no glog stack dump from pycolmap, no temp files)."""
+    import signal
+    import subprocess
+    import sys
+
+    from ibvsplan.synthetic_images import render_pair
+
+    pair = render_pair("two_plane", "general", size=(320, 240))
+    src = tmp_path / "bags"
+    src.mkdir()
+    first = write_image_bag(src / "b00.bag", [pair.img0, pair.img1], camera_info=False)  # self-calibration: pycolmap
+    for i in range(1, 40):
+        (src / f"b{i:02d}.bag").write_bytes(first.read_bytes())
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-c", "from ibvsplan.cli.main import main; main()", "batch", str(src),
+                          "--out-dir", str(out)], stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while not list(out.glob("*.yaml")) and p.poll() is None and time.monotonic() - t0 < 120:
+        time.sleep(0.02)
+    p.send_signal(signal.SIGTERM)
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 143, err
+    assert err.splitlines() == ["error: terminated (SIGTERM); outputs written so far are complete, nothing is half-written"]
+    rows = read_summary(out / "summary.csv")
+    assert len(rows) == 40
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert ok and any("cancelled" in r["error"] for r in rows)
+    for r in ok:  # every bag reported ok has both outputs, complete
+        name = Path(r["bag"]).stem
+        assert (out / f"{name}.csv").read_text().startswith("tau,point,id,u,v,Z\n")
+    assert not [f for f in out.iterdir() if f.name.startswith(".")]

@@ -93,10 +93,10 @@ def test_estimate_with_camera_file_and_matches_file(tmp_path, images):
     ("unreadable", 3, "not a readable image"),
     ("sizes", 3, "different sizes"),
     ("blank", 5, "keypoints"),
-    ("features", 3, "unknown feature"),
+    ("features", 2, "unknown feature"),
     ("chessboard", 5, "no 9x6 chessboard"),
-    ("points", 3, "--points"),
-    ("roi", 3, "ROI"),
+    ("points", 2, "--points"),
+    ("roi", 2, "ROI"),
     ("camera", 3, "camera file not found"),
     ("matches", 5, "correspondences"),
 ])
