@@ -36,8 +36,11 @@ def estimate(inputs, output, **opts):
         from ibvsplan.io.geometry_file import save_geometry
         from ibvsplan.pipeline import geometry_from_inputs
 
+        from ibvsplan.io.geometry_file import check_geometry_path
+
         if len(inputs) not in (1, 2):
             raise click.UsageError(f"give INITIAL GOAL (two images) or one bag, got {len(inputs)} inputs")
+        check_geometry_path(output)  # before any work
         geom, report = geometry_from_inputs(list(inputs), **opts)
         save_geometry(geom, output)
         for w in report.get("warnings", []):

@@ -12,7 +12,7 @@ code  meaning
 ====  ==========================================================
 0     success
 1     batch: at least one item failed (others were processed)
-2     usage error (bad option or argument; raised by click)
+2     usage error (bad option, argument or option value; click)
 3     input error: missing, unreadable or malformed file
 4     geometry error: invalid values (NaN, Z <= 0, bad shapes,
       G not similar to a rotation, rotation too close to 180 deg,
@@ -21,6 +21,8 @@ code  meaning
 6     bag error: corrupt bag, missing/non-image topic, bad encoding
 7     planning error: no plan satisfies the constraints
 70    internal error (a bug: please report it)
+130   interrupted (Ctrl-C)
+143   terminated (SIGTERM)
 ====  ==========================================================
 """
 

@@ -279,6 +279,8 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
         warnings.append(f"only {rep.inliers} inliers: the estimate may be unreliable (try {tip})")
     if rep.spread < 0.05:
         warnings.append(f"poor spread: the kept points cover {100 * rep.spread:.1f} % of the initial image")
+    if float(np.abs(P1 - P0).max()) < 0.5:
+        warnings.append("the initial and goal views are (nearly) identical: the plan stays where it is")
     if rep.residual_median_px > 2.0:
         warnings.append(f"large residuals (median {rep.residual_median_px:.2f} px)")
 

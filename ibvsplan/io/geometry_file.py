@@ -95,6 +95,17 @@ def load_geometry(path: "str | os.PathLike[str]") -> Geometry:
     return geometry_from_dict(load_yaml_file(path, "geometry file"), where=str(path))
 
 
+def check_geometry_path(path: "str | os.PathLike[str]") -> None:
+    """A geometry file is YAML: ``*.yaml``, ``*.yml`` or ``-`` (InputError otherwise, before any work)."""
+    from pathlib import Path
+
+    s = str(path)
+    if s != "-" and Path(s).suffix.lower() not in (".yaml", ".yml"):
+        raise InputError(f"a geometry file is YAML, not {Path(s).suffix or '(no suffix)'!r}", where=s,
+                         hint="name the output *.yaml (or - for stdout)")
+
+
 def save_geometry(geom: Geometry, path: "str | os.PathLike[str]") -> None:
     """Write ``geom`` as YAML, atomically (``-`` = stdout); same geometry -> same bytes."""
+    check_geometry_path(path)
     write_text_atomic(path, "# ibvsplan geometry file (Z0, Z1, g share one unknown scale zeta)\n" + dump_yaml(geometry_to_dict(geom)))
