@@ -57,6 +57,8 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
       ibvsplan plan --geometry geometry.yaml -o plan.csv
       ibvsplan plan --geometry geometry.yaml --algorithm c --margin 100,100,100,50 -o plan.yaml
       ibvsplan plan --geometry geometry.yaml --duration 10 -o - | head
+      ibvsplan plan initial.png goal.png --camera camera_info.yaml -o plan.csv
+      ibvsplan plan run.bag --topic /camera/image_raw --goal-time 12.5 -o plan.yaml
     """
 
     def work():
