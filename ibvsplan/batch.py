@@ -283,7 +283,7 @@ def _fmt(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
-        return f"{v:.6f}"
+        return f"{round(v, 6) + 0.0:.6f}"  # + 0.0: no "-0.000000" for a point exactly on the border
     return " ".join(str(v).split())
 
 
