@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import click
 
-BAG_OPTION_NAMES = ("topic", "initial_index", "goal_index", "initial_time", "goal_time")
+from ._common import check_with
+
+BAG_OPTION_NAMES = ("topic", "initial_index", "goal_index", "initial_time", "goal_time", "frames")
 
 
 def bag_options(f):
-    """Decorator adding --topic, --initial-index, --goal-index, --initial-time, --goal-time."""
+    """Decorator adding --topic, --initial-index, --goal-index, --initial-time, --goal-time, --frames."""
     opts = [
         click.option(
             "--topic",
@@ -52,6 +54,14 @@ def bag_options(f):
             default=None,
             metavar="S",
             help="Bag: goal frame by time, like --initial-time. Overrides --goal-index.",
+        ),
+        click.option(
+            "--frames",
+            default=None,
+            metavar="START:STOP",
+            callback=check_with("ibvsplan.io.bags:parse_frame_range"),
+            help="Bag: use only this range of frames (slice semantics, negative from the end); the indices "
+            "count inside it, e.g. --frames 100:400 plans from frame 100 to frame 399.",
         ),
     ]
     for opt in reversed(opts):

@@ -38,7 +38,7 @@ ESTIMATION_OPTION_DEFAULTS: dict[str, Any] = {
     "roi": (), "mask": (), "points": "12", "homography_solution": "auto", "undistorted_output": False,
     "ransac_px": None,
 }
-BAG_OPTION_NAMES = ("topic", "initial_index", "goal_index", "initial_time", "goal_time")
+BAG_OPTION_NAMES = ("topic", "initial_index", "goal_index", "initial_time", "goal_time", "frames")
 
 
 def parse_roi(spec) -> tuple[float, float, float, float] | None:

@@ -247,6 +247,11 @@ def ten_frames(tmp_path_factory):
         ({"goal_time": 0.25}, (0, 2)),  # tie between 2 and 3 -> the earlier
         ({"initial_time": T0 / 1e9 + 0.4}, (4, 9)),  # absolute stamp
         ({"initial_time": 0.5, "goal_index": 1}, (5, 1)),
+        ({"frames": "2:6"}, (2, 5)),  # a range: the indices count inside it
+        ({"frames": "-4:"}, (6, 9)),
+        ({"frames": ":3", "initial_index": 1}, (1, 2)),
+        ({"frames": (3, 8), "initial_index": -2, "goal_index": 0}, (6, 3)),
+        ({"frames": "1:8", "initial_time": 0.9}, (9, 7)),  # times stay relative to the topic
     ],
 )
 def test_frame_selection(ten_frames, kw, want):
@@ -266,6 +271,10 @@ def test_frame_selection(ten_frames, kw, want):
         ({"initial_index": 9}, "initial and goal are the same frame"),
         ({"goal_time": 30.0}, "goal time 30.000 s is outside"),
         ({"initial_time": -1.0}, "negative"),
+        ({"frames": "4:5"}, "frame range 4:5 selects 1 of the topic's 10 frames"),
+        ({"frames": "8:2"}, "selects 0 of"),
+        ({"frames": "2:5", "goal_index": 3}, "goal index 3 is out of range: the frame range 2:5 has 3 frames"),
+        ({"frames": "a:b"}, "is not START:STOP"),
     ],
 )
 def test_bad_selection(ten_frames, kw, match):

@@ -42,6 +42,8 @@ self-calibrates).  No CameraInfo is not an error.
 
 from __future__ import annotations
 
+import re
+
 import contextlib
 import functools
 import os
@@ -502,11 +504,25 @@ def _topic_conns(reader: Any, topic: str) -> list[Any]:
     return [c for c in reader.connections if c.topic == topic]
 
 
-def _resolve_index(i: int, n: int, name: str, where: str) -> int:
+def frames_text(a: int | None, z: int | None) -> str:
+    return f"{'' if a is None else a}:{'' if z is None else z}"
+
+
+def parse_frame_range(spec: "str | tuple[int | None, int | None]") -> tuple[int | None, int | None]:
+    """``"START:STOP"`` (either may be empty, negative from the end) -> (start, stop); BagError when malformed."""
+    if isinstance(spec, tuple):
+        return spec
+    m = re.fullmatch(r"\s*(-?\d+)?\s*:\s*(-?\d+)?\s*", str(spec))
+    if m is None:
+        raise BagError(f"frame range {spec!r} is not START:STOP", hint="e.g. --frames 100:400, --frames 10:, --frames :-5")
+    return tuple(None if g is None else int(g) for g in m.groups())  # type: ignore[return-value]
+
+
+def _resolve_index(i: int, n: int, name: str, where: str, of: str = "the topic") -> int:
     j = i + n if i < 0 else i
     if not 0 <= j < n:
         raise BagError(
-            f"{name} {i} is out of range: the topic has {n} frames",
+            f"{name} {i} is out of range: {of} has {n} frames",
             where=where,
             hint=f"use 0..{n - 1}, or -1..-{n} from the end",
         )
@@ -614,8 +630,13 @@ def read_image_pair(
     goal_index: int | None = -1,
     initial_time: float | None = None,
     goal_time: float | None = None,
+    frames: "str | tuple[int | None, int | None] | None" = None,
 ) -> ImagePair:
     """The initial and goal frames of one image topic of a bag, as gray uint8, plus the calibration.
+
+    ``frames`` (``"START:STOP"`` or a tuple, Python slice semantics, negative from the end)
+    restricts the topic to a range of frames: the indices then count inside that range
+    (``--frames 100:400`` with the default indices plans from frame 100 to frame 399).
 
     ``initial_time``/``goal_time`` (seconds after the topic's first message, or an absolute
     stamp >= 1e9 s) override the indices; the nearest message is used.  ``None`` indices
@@ -649,12 +670,20 @@ def read_image_pair(
                 break
         want_idx: dict[str, int] = {}
         want_t: dict[str, int] = {}
+        sub = range(n)
+        if frames is not None:
+            a, z = parse_frame_range(frames)
+            sub = range(n)[slice(a, z)]
+            if len(sub) < 2:
+                raise BagError(f"frame range {frames_text(a, z)} selects {len(sub)} of the topic's {n} frames",
+                               where=loc, hint="a plan needs at least two frames in the range")
         for name, idx, tm in (("initial", initial_index, initial_time), ("goal", goal_index, goal_time)):
             if tm is not None:
                 assert t_first is not None
                 want_t[name] = _time_target(tm, t_first, f"{name} time", loc)
             else:
-                want_idx[name] = _resolve_index(idx, n, f"{name} index", loc)
+                of = "the topic" if frames is None else f"the frame range {frames_text(*parse_frame_range(frames))}"
+                want_idx[name] = sub[_resolve_index(idx, len(sub), f"{name} index", loc, of)]
         if times is not None:
             chosen = _select_seek(r, conns, times, want_idx, want_t, loc)
         else:
