@@ -24,6 +24,7 @@ def estimation_options(f):
         click.option("--focal", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="PX",
                      help="Focal length in pixels (overrides the calibration's fx, fy)."),
         click.option("--principal-point", default=None, metavar="U,V",
+                     callback=check_with("ibvsplan.pipeline:_principal_point"),
                      help="Principal point in pixels (OpenCV origin). [default: calibration, else the image centre]"),
         click.option("--features", default="sift", show_default=True, metavar="KIND",
                      callback=check_with("ibvsplan.pipeline:check_features"),
@@ -39,6 +40,7 @@ def estimation_options(f):
                      callback=check_with("ibvsplan.pipeline:parse_points"),
                      help="Number of well-spread inlier points to plan for, or 'all'."),
         click.option("--homography-solution", default="auto", show_default=True, metavar="auto|1|2",
+                     type=click.Choice(["auto", "1", "2"]),
                      help="Planar scenes: which of the two valid homography decompositions to use "
                           "(auto = 1 = the goal camera faces the plane most directly; see the report)."),
         click.option("--undistorted-output", is_flag=True, default=False,

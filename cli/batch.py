@@ -90,7 +90,13 @@ def _batch(kw: dict) -> None:
     show_bar = not quiet and sys.stderr.isatty()
     errors: list[str] = []
 
+    warnings: list[str] = []
+
     def on_result(row: dict) -> None:
+        for w in row.get("warnings") or ():
+            warnings.append(f"{row['bag']}: {w}")
+            if not quiet and not show_bar:
+                info(f"warning: {row['bag']}: {w}")
         if row["status"] == "error":
             errors.append(f"{row['bag']}: {row.get('error', '')}")
             if not quiet and not show_bar:
@@ -115,6 +121,8 @@ def _batch(kw: dict) -> None:
                 kw["bags"], kw["out_dir"], jobs=kw["jobs"], keep_going=kw["keep_going"], force=kw["force"],
                 shard=kw["shard"], input_opts=input_opts, plan_opts=plan_opts, on_result=tick, write_bag=kw["write_bag"],
             )
+        for w in warnings:
+            info(f"warning: {w}")
         for e in errors:
             info(f"failed: {e}")
     else:
@@ -124,5 +132,7 @@ def _batch(kw: dict) -> None:
         )
     c = res.counts
     if not quiet:
-        info(f"batch: {c['ok']} ok, {c['error']} failed, {c['skipped']} skipped -> {res.summary_path}")
+        not_run = sum(1 for r in res.rows if r["status"] == "error" and str(r.get("error", "")).startswith("not run"))
+        failed = f"{c['error'] - not_run} failed" + (f" ({not_run} more not run)" if not_run else "")
+        info(f"batch: {c['ok']} ok, {failed}, {c['skipped']} skipped -> {res.summary_path}")
     sys.exit(res.exit_code)

@@ -28,6 +28,26 @@ class LazyGroup(click.Group):
         module, attr, _ = COMMANDS[name]
         return getattr(importlib.import_module(module), attr)
 
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):  # noqa: ANN001, ANN201
+        """Click's main, but usage errors are one ``error: ...`` line (exit 2), not click's 4-line block."""
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        import sys
+
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except click.exceptions.UsageError as exc:
+            where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else " (see 'ibvsplan --help')"
+            click.echo("error: " + " ".join(exc.format_message().split()) + where, err=True)
+            sys.exit(exc.exit_code)
+        except click.exceptions.Abort:
+            click.echo("error: aborted", err=True)
+            sys.exit(130)
+        except click.ClickException as exc:
+            click.echo("error: " + " ".join(exc.format_message().split()), err=True)
+            sys.exit(exc.exit_code)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         # Short help from the table: listing commands must not import them.
         with formatter.section("Commands"):
@@ -52,25 +72,11 @@ def cli() -> None:
 
 
 def main() -> None:
-    """Console script: click without its multi-line usage errors (one `error:` line, exit 2)."""
-    import sys
-
+    """Console script entry point."""
     from ibvsplan._signals import install
 
     install()
-    try:
-        rv = cli.main(prog_name="ibvsplan", standalone_mode=False)
-    except click.exceptions.UsageError as exc:
-        where = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else " (see 'ibvsplan --help')"
-        click.echo("error: " + " ".join(exc.format_message().split()) + where, err=True)
-        sys.exit(exc.exit_code)
-    except click.exceptions.Abort:
-        click.echo("error: aborted", err=True)
-        sys.exit(130)
-    except click.ClickException as exc:
-        click.echo("error: " + " ".join(exc.format_message().split()), err=True)
-        sys.exit(exc.exit_code)
-    sys.exit(rv if isinstance(rv, int) else 0)
+    cli.main(prog_name="ibvsplan")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import info, run, warn
+from ._common import check_with, info, run, warn
 
 
 def _parse_size(text: str):  # noqa: ANN202
@@ -30,7 +30,7 @@ def _parse_size(text: str):  # noqa: ANN202
               help="Goal image drawn (faded) under the paths; also gives the image size of a CSV plan.")
 @click.option("--geometry", "geometry_path", type=click.Path(dir_okay=False), default=None,
               help="Geometry YAML whose K is used for the camera-path panel (a YAML plan may carry K itself).")
-@click.option("--size", "size_text", default=None, metavar="WxH",
+@click.option("--size", "size_text", default=None, metavar="WxH", callback=check_with("ibvsplan.cli.render:_parse_size"),
               help="Image size of a CSV plan (CSV files carry no image size), e.g. 640x480.")
 @click.option("--zeta", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="The true scale of the plan's depths/translation, if known: camera lengths are then drawn in cm "

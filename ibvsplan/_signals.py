@@ -12,7 +12,7 @@ import signal
 import threading
 from typing import Callable
 
-__all__ = ["Terminated", "install", "reassert", "quiet_exit_on_sigterm"]
+__all__ = ["Terminated", "install", "reassert", "quiet_exit_on_sigterm", "import_pycolmap"]
 
 _handler: "Callable | None" = None
 
@@ -49,3 +49,22 @@ def reassert() -> None:
     """Re-install the chosen handler (call after importing a library that installs its own)."""
     if _handler is not None and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _handler)
+
+
+def import_pycolmap():
+    """``import pycolmap`` with SIGTERM held back until our handler is back in place.
+
+    pycolmap's import installs glog's handler; a SIGTERM arriving between that and
+    :func:`reassert` would print glog's stack dump.  Blocking the signal over the import (main
+    thread only) closes that window: a pending SIGTERM is delivered to our handler afterwards.
+    """
+    main = threading.current_thread() is threading.main_thread() and _handler is not None
+    if main:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    try:
+        import pycolmap
+    finally:
+        if main:
+            reassert()
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    return pycolmap

@@ -31,6 +31,7 @@ This module imports only the standard library at import time.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import os
@@ -161,6 +162,25 @@ def is_up_to_date(bag: str, outputs: Sequence[Path]) -> bool:
         return False
 
 
+def options_fingerprint(input_opts: dict, plan_opts: dict) -> str:
+    """A short stable digest of the options that shape a plan (stored in each YAML plan's ``info``)."""
+    import hashlib
+    import json
+
+    keep = {k: v for k, v in {**input_opts, **plan_opts}.items() if v is not None}
+    text = json.dumps(keep, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def has_fingerprint(outputs: Sequence[Path], fingerprint: str) -> bool:
+    """True when the YAML plan among ``outputs`` was made with the options of ``fingerprint``."""
+    ys = [o for o in outputs if o.suffix == ".yaml"]
+    try:
+        return all(f"batch_options: {fingerprint}" in y.read_text(encoding="utf-8", errors="replace") for y in ys)
+    except OSError:
+        return False
+
+
 def summary_name(shard: tuple[int, int] | None) -> str:
     return "summary.csv" if shard is None else f"summary-{shard[0]}-of-{shard[1]}.csv"
 
@@ -208,7 +228,15 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
         raise InputError("not a bag (ROS1 .bag, ROS2 folder, .db3 or .mcap)", where=bag)
     geometry, report = geometry_from_inputs([bag], **input_opts)
     p = plan_fn(geometry, **plan_opts)
+    import dataclasses
+
     from . import pipeline
+
+    # the estimation's warnings travel with the plan (as with `ibvsplan plan`, which prints them), and the
+    # options fingerprint lets a later batch with other options redo this bag instead of skipping it
+    est_warnings = [w for w in (report.get("warnings", []) if isinstance(report, dict) else []) if w not in p.warnings]
+    p = dataclasses.replace(p, warnings=tuple(est_warnings) + tuple(p.warnings),
+                            info={**p.info, "batch_options": options_fingerprint(input_opts, plan_opts)})
 
     to_output = getattr(pipeline, "plan_to_output_pixels", None)  # raw (re-distorted) pixels, as `ibvsplan plan`
     if to_output is not None:
@@ -226,6 +254,7 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
         "visible": bool(p.visible),
         "min_clearance_px": float(p.min_clearance_px),
         "endpoint_residual_px": float(p.endpoint_residual_px),
+        "warnings": list(p.warnings),
     }
 
 
@@ -376,6 +405,7 @@ def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]]
                 return True
 
     finished = False
+    cancelled = False
     restore = _limit_threads_here() if threads is not None else (lambda: None)
     try:
         for _ in range(n_workers):
@@ -394,13 +424,25 @@ def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]]
         while ok and received < submitted[0]:
             ok = drain(block=True)
         finished = ok
+    except BaseException:
+        cancelled = True  # SIGTERM / Ctrl-C (or a bug): the workers may have died holding a queue lock
+        raise
     finally:
         restore()
         if finished:  # let workers exit normally (SIGTERM makes pycolmap's glog print a stack trace)
             pool.close()
+            pool.join()
+        elif cancelled:
+            # Pool.terminate() would take the task queue's lock, which a worker killed by the same
+            # signal may hold forever: kill the workers outright and leave the pool to the OS.
+            for proc in list(getattr(pool, "_pool", None) or ()):
+                with contextlib.suppress(Exception):
+                    proc.kill()
+            with contextlib.suppress(Exception):
+                pool._terminate.cancel()  # no Pool finaliser at exit (it would block on that lock)
         else:
             pool.terminate()
-        pool.join()
+            pool.join()
 
 
 def _limit_threads_here() -> Callable[[], None]:
@@ -460,8 +502,10 @@ def run_batch(
 
     rows: list[dict[str, Any]] = []
     todo: list[str] = []
+    fingerprint = options_fingerprint(input_opts, plan_opts)
     for b in bags:
-        if not force and is_up_to_date(b, outputs_for(b, out, write_bag)):
+        outs = outputs_for(b, out, write_bag)
+        if not force and is_up_to_date(b, outs) and (worker not in (None, process_bag) or has_fingerprint(outs, fingerprint)):
             row = {"bag": b, "status": "skipped"}
             old = previous.get(b)
             if old and old.get("status") in ("ok", "skipped"):
@@ -499,7 +543,13 @@ def run_batch(
         raise
     finally:
         for b in todo:
-            if b not in done:
+            if b in done:
+                continue
+            if why.endswith("cancelled") and is_up_to_date(b, outputs_for(b, out, write_bag)) and \
+                    (worker not in (None, process_bag) or has_fingerprint(outputs_for(b, out, write_bag), fingerprint)):
+                # finished writing while the batch was being cancelled: its outputs are complete
+                rows.append({"bag": b, "status": "ok", "error": "completed during cancellation; metrics not recorded"})
+            else:
                 rows.append({"bag": b, "status": "error", "error": why})
         write_text_atomic(summary_path, format_summary(rows))
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "error", "skipped")}

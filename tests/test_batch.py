@@ -29,7 +29,8 @@ def fake_worker(bag, out_dir, input_opts, plan_opts):
     pair = read_image_pair(bag, **{k: input_opts[k] for k in BAG_OPTION_NAMES if input_opts.get(k) is not None})
     csv_path, yaml_path = B.outputs_for(bag, out_dir)
     write_text_atomic(csv_path, f"tau,point,u,v,Z\n0,0,{pair.image0.mean():.3f},0,1\n")
-    write_text_atomic(yaml_path, f"indices: {list(pair.indices)}\nplan_opts: {sorted(plan_opts)}\n")
+    write_text_atomic(yaml_path, f"indices: {list(pair.indices)}\nplan_opts: {sorted(plan_opts)}\n"
+                                 f"batch_options: {B.options_fingerprint(input_opts, plan_opts)}\n")
     return {"inliers": int(pair.image0.shape[1]), "visible": True, "min_clearance_px": 1.5, "endpoint_residual_px": 0.0}
 
 
@@ -211,9 +212,12 @@ def test_cli_exit_codes_and_messages(tmp_path, bag_set, cli_fake):
     assert r.exit_code == 0, r.output
     assert "3 ok, 0 failed, 0 skipped" in r.output
     assert "plan_opts: ['samples']" in B.outputs_for(str(good[0]), out)[1].read_text()
-    r = cli_fake([*good, bad["qoi"], "--out-dir", out])
+    r = cli_fake([*good, bad["qoi"], "--out-dir", out, "--samples", "11"])
     assert r.exit_code == 1
     assert "failed: " in r.output and "unsupported encoding" in r.output and "0 ok, 1 failed, 3 skipped" in r.output
+    # other options: the existing plans are stale (like a Makefile whose recipe changed) and are redone
+    r = cli_fake([*good, "--out-dir", out, "--samples", "21"])
+    assert r.exit_code == 0 and "3 ok, 0 failed, 0 skipped" in r.output, r.output
     r = cli_fake([*good, bad["qoi"], "--out-dir", out, "-q"])
     assert r.exit_code == 1 and r.output == ""
     r = cli_fake([good[0], "--out-dir", out, "--shard", "3/2"])

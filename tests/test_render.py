@@ -146,7 +146,7 @@ def test_cli_render_bad_input(plan_files, tmp_path, case):
         "bad_suffix": ["render", str(y), "-o", str(tmp_path / "fig.jpg")],
     }[case]
     r = _cli(args)
-    assert r.exit_code == 3
+    assert r.exit_code == (2 if case == "bad_size" else 3)  # a malformed option value is a usage error
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ")
     assert r.stdout == ""

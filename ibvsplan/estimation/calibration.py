@@ -53,11 +53,9 @@ class FocalEstimate:
 def self_calibrate_focal(p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple[int, int],
                          principal_point: tuple[float, float] | None = None, max_error_px: float = MAX_ERROR_PX) -> FocalEstimate:
     """Estimate the shared focal length (px) from matched ideal pixels (OpenCV convention)."""
-    import pycolmap
+    from .._signals import import_pycolmap
 
-    from .._signals import reassert
-
-    reassert()  # pycolmap's glog handler would turn SIGTERM into a stack dump
+    pycolmap = import_pycolmap()  # not a bare import: pycolmap's glog handler would turn SIGTERM into a stack dump
 
     w, h = image_size
     n = p0_px.shape[0]
@@ -119,11 +117,9 @@ def self_calibrate_focal(p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple
 
 
 def _shared_focal(cam, a, b, opts) -> float | None:
-    import pycolmap
+    from .._signals import import_pycolmap
 
-    from .._signals import reassert
-
-    reassert()  # pycolmap's glog handler would turn SIGTERM into a stack dump
+    pycolmap = import_pycolmap()  # not a bare import: pycolmap's glog handler would turn SIGTERM into a stack dump
 
     n = a.shape[0]
     M = np.stack([np.arange(n), np.arange(n)], axis=1).astype(np.uint32)
