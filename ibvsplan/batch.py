@@ -265,6 +265,9 @@ def _init_worker(threads: int | None = 1) -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent reports it
     quiet_exit_on_sigterm()
+    # the parent starts workers with SIGTERM blocked (the mask survives exec): unblock it here, so a
+    # pending SIGTERM now ends this worker quietly
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     if threads is None:
         return
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -357,6 +360,7 @@ def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]]
     """
     import multiprocessing as mp
     import queue
+    import signal
     import threading
     from collections import deque
 
@@ -367,7 +371,16 @@ def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]]
     lock = threading.Lock()
     stop = threading.Event()
     submitted = [0]
-    pool = ctx.Pool(n_workers, initializer=_init_worker, initargs=(threads,))
+    # SIGTERM is held back while the workers start: a cancel arriving mid-construction would leave
+    # half-started workers that no `finally` knows about; it is delivered inside the try below.
+    main_thread = threading.current_thread() is threading.main_thread()
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM}) if main_thread else None
+    try:
+        pool = ctx.Pool(n_workers, initializer=_init_worker, initargs=(threads,))
+    except BaseException:
+        if old_mask is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+        raise
 
     def next_task() -> tuple | None:
         with lock:
@@ -408,6 +421,8 @@ def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]]
     cancelled = False
     restore = _limit_threads_here() if threads is not None else (lambda: None)
     try:
+        if old_mask is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)  # a pending SIGTERM is raised here
         for _ in range(n_workers):
             submit_next()
         ok = True
@@ -435,6 +450,10 @@ def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]]
         elif cancelled:
             # Pool.terminate() would take the task queue's lock, which a worker killed by the same
             # signal may hold forever: kill the workers outright and leave the pool to the OS.
+            from multiprocessing.pool import TERMINATE
+
+            with contextlib.suppress(Exception):  # or the pool's handler thread replaces the killed workers
+                pool._worker_handler._state = TERMINATE
             for proc in list(getattr(pool, "_pool", None) or ()):
                 with contextlib.suppress(Exception):
                     proc.kill()
