@@ -32,10 +32,13 @@ def _parse_size(text: str):  # noqa: ANN202
               help="Geometry YAML whose K is used for the camera-path panel (a YAML plan may carry K itself).")
 @click.option("--size", "size_text", default=None, metavar="WxH", callback=check_with("ibvsplan.cli.render:_parse_size"),
               help="Image size of a CSV plan (CSV files carry no image size), e.g. 640x480.")
+@click.option("--margin", default=None, callback=check_with("ibvsplan.types:Margins.parse"), metavar="PX|L,R,T,B",
+              help="CSV plans: the margins they were planned with, to draw the reduced FOV and measure the "
+                   "clearance (YAML plans record theirs).  [default: 20, the planner's default]")
 @click.option("--zeta", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="The true scale of the plan's depths/translation, if known: camera lengths are then drawn in cm "
                    "(default: zeta units).")
-def render(plan_path, output, image_path, geometry_path, size_text, zeta):
+def render(plan_path, output, image_path, geometry_path, size_text, margin, zeta):
     """Draw PLAN (a YAML or CSV file written by `ibvsplan plan`): every point's
     image path over the goal image (or a blank canvas of the image size) with the
     full and the margin-reduced FOV, start (green circles) and goal (red crosses),
@@ -67,9 +70,16 @@ def render(plan_path, output, image_path, geometry_path, size_text, zeta):
         if out != "-" and Path(out).suffix.lower() != ".png":
             raise InputError(f"output {out!r} must end in .png", hint="e.g. -o plan.png")
         size = _parse_size(size_text) if size_text is not None else None
+        geom = None
+        if geometry_path is not None:
+            from ibvsplan.io.geometry_file import load_geometry
+
+            geom = load_geometry(geometry_path)
+            if size is None and image_path is None:
+                size = tuple(geom.image_size)
         if fmt == "csv" and size is None and image_path is None:
             raise InputError("a CSV plan carries no image size", where=plan_path,
-                             hint="give --size WxH or --image GOAL.png (or render the YAML plan)")
+                             hint="give --size WxH, --image GOAL.png or --geometry FILE (or render the YAML plan)")
         plan = read_plan(plan_path)
         background = None
         if image_path is not None:
@@ -82,16 +92,21 @@ def render(plan_path, output, image_path, geometry_path, size_text, zeta):
             elif size != img_size:
                 warn(f"--size {size[0]}x{size[1]} differs from the image {img_size[0]}x{img_size[1]}: image resized")
         if fmt == "csv":
-            full = FOV.from_image_size(*size)
-            plan = dataclasses.replace(plan, image_size=size, fov_full=full, fov=full, warnings=())
+            from ibvsplan.core.planner import DEFAULT_MARGIN_PX
+            from ibvsplan.types import Margins
+
+            full = geom.full_fov if geom is not None and tuple(geom.image_size) == tuple(size) else FOV.from_image_size(*size)
+            margins = Margins.parse(DEFAULT_MARGIN_PX if margin is None else margin)
+            plan = dataclasses.replace(plan, image_size=size, fov_full=full, fov=full.shrink(margins), margins=margins,
+                                       algorithm=Path(plan_path).stem, warnings=())
+            if (plan.p_px < -0.5).any() or (plan.p_px[..., 0] > size[0] + 0.5).any() or (plan.p_px[..., 1] > size[1] + 0.5).any():
+                warn(f"the plan's pixels leave the {size[0]}x{size[1]} image: is --size right?")
         elif size is not None and tuple(size) != tuple(plan.image_size):
             warn(f"image size {size[0]}x{size[1]} differs from the plan's {plan.image_size[0]}x{plan.image_size[1]}; "
                  "drawing at the plan's size")
         K = plan.info.get("K")
-        if geometry_path is not None:
-            from ibvsplan.io.geometry_file import load_geometry
-
-            gK = load_geometry(geometry_path).K
+        if geom is not None:
+            gK = geom.K
             if gK is None:
                 warn(f"{geometry_path} has no K: no camera-path panel")
             else:

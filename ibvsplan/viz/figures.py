@@ -199,7 +199,7 @@ def draw_image_paths(
         need = max(0.0, -allp[:, 0].min(), -allp[:, 1].min(), allp[:, 0].max() - (W - 1), allp[:, 1].max() - (H - 1))
     pad = int(min(pad_cap, 10 * np.ceil((need + 12) / 10))) if need > 0 else 12
     # room for the legend below the image
-    n_items = 3 + (fov is not None) + (sim_p_px is not None) + len(lines)
+    n_items = 3 + (fov_full is not None) + (fov is not None) + (sim_p_px is not None) + len(lines)
     legend_h = 19 * n_items + 16
     img = np.full((H + 2 * pad + legend_h, W + 2 * pad, 3), 255, np.uint8)
     off = np.array([pad, pad], float)
@@ -233,6 +233,8 @@ def draw_image_paths(
     if title:
         y += _text(img, title, (6, y), BLACK, 0.55, 1)
     items = [(path_label, PATH_BLUE, "line"), ("start p0", START_GREEN, "circle"), ("goal p1", END_RED, "cross")]
+    if fov_full is not None:
+        items.append(("full FOV", DARK, "rect"))
     if fov is not None:
         items.append(("reduced FOV (margins)", FOV_PINK, "rect"))
     if sim_p_px is not None:
