@@ -9,11 +9,12 @@ from ._common import info, run, warn
 
 @click.command("demo")
 @click.option("--out", "out_dir", default="demo_out", show_default=True, type=click.Path(file_okay=False),
-              help="Directory for geometry.yaml and plan_<algorithm>.csv/.yaml (created if missing).")
+              help="Directory for geometry.yaml, plan_<algorithm>.csv/.yaml/.png, comparison.png and camera_paths.png (created if missing).")
 @click.option("--samples", "-n", type=click.IntRange(min=2), default=101, show_default=True, help="tau samples per plan.")
 def demo(out_dir, samples):
     """Run the paper-replica scene (26.9 cm, 134 deg, FOV reduced by 100/100/100/50 px)
-    through algorithms a, b, c and cmin, write their plans and print a comparison table
+    through algorithms a, b, c and cmin, write their plans and pictures (image paths per
+    algorithm, all four side by side with their camera paths) and print a comparison table
     (camera numbers use the scene's known K and metric depths, zeta = 1).
 
     \b
