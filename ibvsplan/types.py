@@ -103,7 +103,8 @@ class FOV:
         """Signed distance (px) of points ``p_px`` (..., 2) to the nearest FOV border; < 0 outside."""
         p = np.asarray(p_px, dtype=np.float64)
         u, v = p[..., 0], p[..., 1]
-        return np.minimum.reduce([u - self.u_min, self.u_max - u, v - self.v_min, self.v_max - v])
+        # nested minimum, not minimum.reduce of a list: no stacked (4, ...) temporary (planner hot path)
+        return np.minimum(np.minimum(u - self.u_min, self.u_max - u), np.minimum(v - self.v_min, self.v_max - v))
 
     def contains(self, p_px: np.ndarray, tol: float = 1e-6) -> np.ndarray:
         """Boolean mask (...) of points inside the FOV, with ``tol`` px of slack."""

@@ -96,9 +96,8 @@ def points_for(ctx: PlanContext, g_tau: np.ndarray) -> np.ndarray:
 
 
 def clearance(fov: FOV, p_px: np.ndarray) -> np.ndarray:
-    """Signed distance (px) to the nearest FOV border, like ``FOV.clearance`` but without stacking (speed)."""
-    u, v = p_px[..., 0], p_px[..., 1]
-    return np.minimum(np.minimum(u - fov.u_min, fov.u_max - u), np.minimum(v - fov.v_min, fov.v_max - v))
+    """Signed distance (px) to the nearest FOV border (``FOV.clearance``)."""
+    return fov.clearance(p_px)
 
 
 def corrected_plan(ctx: PlanContext, correction: Callable[[np.ndarray, FOV], np.ndarray]) -> AlgorithmResult:
