@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import re
 import shutil
 import statistics
 import sys
@@ -28,6 +27,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import write_section  # noqa: E402
 
 T0 = 1_700_000_000 * 10**9
 DT = 10**8
@@ -177,11 +179,7 @@ def main() -> int:
     text = "\n".join(lines) + "\n"
     print(text)
     if a.write is not None:
-        section = "## Bags and batch\n\n`python benchmarks/bench_batch.py --write docs/benchmarks.md`\n\n" + text
-        old = a.write.read_text() if a.write.exists() else "# Benchmarks\n"
-        pat = re.compile(r"^## Bags and batch\n.*?(?=^## |\Z)", re.S | re.M)
-        new = pat.sub(lambda _m: section + "\n", old) if pat.search(old) else old.rstrip("\n") + "\n\n" + section
-        a.write.write_text(new)
+        write_section(a.write, 'Bags and batch', 'bench_batch.py', text)
     return 0
 
 

@@ -21,6 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import write_section  # noqa: E402
+
 TARGETS = {"sift": 1.5, "orb": 0.5}
 
 
@@ -116,11 +119,7 @@ def main() -> None:
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write is not None:
-        section = "## Image pipeline\n\n`python benchmarks/bench_pipeline.py --write docs/benchmarks.md`\n\n" + text + "\n"
-        old = args.write.read_text() if args.write.exists() else "# Benchmarks\n"
-        pat = re.compile(r"^## Image pipeline\n.*?(?=^## |\Z)", re.S | re.M)
-        new = pat.sub(lambda _m: section, old) if pat.search(old) else old.rstrip("\n") + "\n\n" + section
-        args.write.write_text(new)
+        write_section(args.write, 'Image pipeline', 'bench_pipeline.py', text)
 
 
 if __name__ == "__main__":

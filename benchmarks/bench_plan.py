@@ -26,6 +26,9 @@ from ibvsplan.core.planner import plan
 from ibvsplan.io.geometry_file import save_geometry
 from ibvsplan.synthetic import random_scene
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import write_section  # noqa: E402
+
 TARGET_MS = 20.0
 
 
@@ -116,11 +119,7 @@ def main() -> None:
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write is not None:
-        section = "## Planner\n\n`python benchmarks/bench_plan.py --write docs/benchmarks.md`\n\n" + text
-        old = args.write.read_text() if args.write.exists() else "# Benchmarks\n"
-        pat = re.compile(r"^## Planner\n.*?(?=^## |\Z)", re.S | re.M)
-        new = pat.sub(lambda _m: section + "\n", old) if pat.search(old) else old.rstrip("\n") + "\n\n" + section
-        args.write.write_text(new)
+        write_section(args.write, 'Planner', 'bench_plan.py', text)
 
 
 if __name__ == "__main__":
