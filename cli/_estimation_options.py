@@ -3,7 +3,7 @@
 Only click may be imported at module level (CLI start-up time).  Every keyword added here is
 accepted by ``ibvsplan.pipeline.geometry_from_inputs`` (see ``ESTIMATION_OPTION_DEFAULTS`` there):
 camera, focal, principal_point, features, matches, roi, mask, points, homography_solution,
-undistorted_output, ransac_px, motion, probe, infinity_roi, infinity_mask.
+undistorted_output, ransac_px, motion, probe, infinity_roi, infinity_mask, strict.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from ._help import ESTIMATION, in_group
 def estimation_options(f):
     """Decorator adding --camera, --focal, --principal-point, --features, --matches, --roi, --mask,
     --points, --homography-solution, --undistorted-output, --ransac-px, --motion, --probe, --infinity-roi,
-    --infinity-mask."""
+    --infinity-mask, --strict."""
     opts = [
         click.option("--camera", type=click.Path(dir_okay=False), default=None, metavar="FILE",
                      help="Calibration: ROS camera_info YAML, OpenCV FileStorage YAML/XML (camera_matrix, "
@@ -68,5 +68,9 @@ def estimation_options(f):
                           "planned (no finite depth).  Warns when they show parallax."),
         click.option("--infinity-mask", type=click.Path(dir_okay=False), default=None, metavar="MASK.png",
                      help="Like --infinity-roi, as a mask of the initial image (non-zero = far)."),
+        click.option("--strict", is_flag=True, default=False,
+                     help="Refuse (exit 5) an estimate that carries any warning (a guessed focal, near-identical "
+                          "views, an ambiguous board orientation, a focal the views contradict, ...) instead of "
+                          "planning with it: for unattended runs where a doubtful plan is worse than none."),
     ]
     return in_group(ESTIMATION, *opts)(f)  # --help heading (cli/_help.py)

@@ -27,7 +27,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .errors import InputError
+from .errors import EstimationError, InputError
 from .types import FOV, Geometry
 
 __all__ = ["geometry_from_inputs", "estimate_geometry", "plan_to_output_pixels", "parse_roi", "parse_points",
@@ -38,6 +38,7 @@ ESTIMATION_OPTION_DEFAULTS: dict[str, Any] = {
     "camera": None, "focal": None, "principal_point": None, "features": "sift", "matches": None,
     "roi": (), "mask": (), "points": "12", "homography_solution": "auto", "undistorted_output": False,
     "ransac_px": None, "motion": "auto", "probe": None, "infinity_roi": None, "infinity_mask": None,
+    "strict": False,
 }
 BAG_OPTION_NAMES = ("topic", "initial_index", "goal_index", "initial_time", "goal_time", "frames", "probe_index",
                     "probe_time")
@@ -583,4 +584,18 @@ def geometry_from_inputs(inputs: Sequence[str], **options: Any) -> tuple[Geometr
         for w in getattr(pair, "warnings", None) or ():
             if w not in report["warnings"]:
                 report["warnings"].append(w)
+    if opts["strict"]:
+        # where K did not come from is no doubt about the estimate: the focal's own warnings say that
+        doubts = [w for w in report["warnings"] if not w.endswith("no calibration from the bag")]
+        if doubts:
+            refuse_warned(doubts)
     return geom, report
+
+
+def refuse_warned(warnings: Sequence[str]) -> None:
+    """``--strict``: an estimate that carries any warning (a guessed focal, near-identical views, an ambiguous
+    board orientation, a given focal the views contradict, ...) is refused (EstimationError, exit 5)."""
+    first = warnings[0].rstrip(".")
+    more = f" (and {len(warnings) - 1} more warning(s))" if len(warnings) > 1 else ""
+    raise EstimationError(f"refused (--strict): the estimate carries a warning: {first}{more}",
+                          hint="remove its cause (the warning says how), or drop --strict to plan with the warning")
