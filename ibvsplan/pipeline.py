@@ -106,7 +106,7 @@ def _check_far_region(image_size: tuple[int, int], roi=None, mask=None) -> np.nd
 def check_route_options(bag: bool, options: dict) -> None:
     """Usage errors (exit 2) of the calibration-free routes' options, before any file is read.
 
-    ``bag``: the input is a bag.  ``--probe`` is an image (bags take ``--probe-index`` / ``--probe-time``, images
+    ``bag``: the input is a bag; the bag options (``--topic``, ``--initial-index``, ...) need one.  ``--probe`` is an image (bags take ``--probe-index`` / ``--probe-time``, images
     do not); the probe and the points at infinity are two routes (give one); one far region
     (``--infinity-roi`` or ``--infinity-mask``); with far points the camera moves in a static world
     (``--motion moving`` does not apply); ``--homography-solution`` belongs to the calibrated route."""
@@ -120,6 +120,11 @@ def check_route_options(bag: bool, options: dict) -> None:
     if bag_probe and not bag:
         raise UsageError("--probe-index / --probe-time pick a bag's probe frame, and the inputs are images",
                          hint="give the probe image with --probe PROBE")
+    given = [n for n in BAG_OPTION_NAMES if n not in ("probe_index", "probe_time") and get(n) is not None]
+    if given and not bag:  # silently ignored, they would plan for other frames than the user asked for
+        names = ", ".join("--" + n.replace("_", "-") for n in given)
+        raise UsageError(f"{names}: bag option(s) (they pick frames of a bag), and the inputs are two images",
+                         hint="drop the bag option(s), or give one bag as INPUT")
     probe = get("probe") is not None or bag_probe
     infinity = get("infinity_roi") is not None or get("infinity_mask") is not None
     if get("infinity_roi") is not None and get("infinity_mask") is not None:

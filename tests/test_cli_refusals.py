@@ -1,4 +1,5 @@
-"""`--strict`: an estimate that carries a warning is refused (exit 5), one that does not plans unchanged."""
+"""Refusals the CLI owes unattended runs: `--strict` (an estimate that carries a warning: exit 5; a clean one
+plans unchanged) and bag options given with two images (exit 2, not silently ignored)."""
 
 from __future__ import annotations
 
@@ -79,3 +80,15 @@ def test_batch_strict_refuses_only_the_warned_bag(tmp_path, pairs):
     assert ",ok," in rows[str(src / "two_plane.bag")]
     assert ",error," in rows[str(src / "planar.bag")] and "refused (--strict)" in rows[str(src / "planar.bag")]
     assert not (tmp_path / "out" / "planar.csv").exists()
+
+
+@pytest.mark.parametrize("opts", [("--topic", "/cam/image_raw"), ("--goal-time", "3"), ("--initial-index", "1"),
+                                  ("--frames", "0:2")])
+def test_bag_options_with_two_images_are_a_usage_error(tmp_path, pairs, opts):
+    """Silently ignored before: a user asking for frame 3 s got a plan for the two images, exit 0."""
+    a, b, _ = pairs["two_plane"]
+    r = run("plan", a, b, *opts, "-o", tmp_path / "p.csv")
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and opts[0] in lines[0] and "two images" in lines[0]
+    assert not (tmp_path / "p.csv").exists()
