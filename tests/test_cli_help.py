@@ -10,10 +10,9 @@ import click
 import pytest
 from click.testing import CliRunner
 
+from conftest import CLI, run_cli as _run
 from ibvsplan.cli._help import BAG, ESTIMATION, OTHER, OUTPUT, PLANNING, GroupedCommand, in_group, option
 from ibvsplan.cli.main import cli
-
-CLI = [sys.executable, "-m", "ibvsplan.cli.main"]
 
 
 def _help(*cmd: str) -> str:
@@ -97,25 +96,8 @@ def test_help_does_not_import_heavy_modules():
 # --- stderr lines name their input -----------------------------------------------------------------
 
 
-def _run(*args, cwd=None):
-    return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, timeout=180)
-
-
-@pytest.fixture(scope="module")
-def pair(tmp_path_factory):
-    import cv2
-
-    from ibvsplan.synthetic_images import render_pair
-
-    d = tmp_path_factory.mktemp("pair")
-    p = render_pair("two_plane", "paper")
-    cv2.imwrite(str(d / "a.png"), p.img0)
-    cv2.imwrite(str(d / "b.png"), p.img1)
-    cv2.imwrite(str(d / "blank.png"), p.img1 * 0 + 128)
-    return d
-
-
-def test_estimate_and_plan_lines_name_their_inputs(tmp_path, pair):
+def test_estimate_and_plan_lines_name_their_inputs(tmp_path, paper_pair):
+    pair, _ = paper_pair
     a, b = pair / "a.png", pair / "b.png"
     g = tmp_path / "g.yaml"
     r = _run("estimate", a, b, "-o", g)

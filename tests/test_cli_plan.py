@@ -10,15 +10,10 @@ import numpy as np
 import pytest
 import yaml
 
+from conftest import run_cli as run
 from ibvsplan.io.geometry_file import geometry_to_dict
 from ibvsplan.io.yamlio import to_plain
 from ibvsplan.synthetic import paper_replica, rotation_from_axis_angle
-
-CLI = [sys.executable, "-m", "ibvsplan.cli.main"]
-
-
-def run(*args, cwd=None, input=None):
-    return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, input=input, timeout=120)
 
 
 def geometry_dict():

@@ -9,29 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
+from conftest import run_cli as run
 from ibvsplan.errors import InputError
-
-CLI = [sys.executable, "-m", "ibvsplan.cli.main"]
-
-
-def run(*args, cwd=None):
-    return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, timeout=180)
-
-
-@pytest.fixture(scope="module")
-def images(tmp_path_factory):
-    import cv2
-
-    from ibvsplan.synthetic_images import render_pair
-
-    d = tmp_path_factory.mktemp("img")
-    p = render_pair("two_plane", "paper")
-    cv2.imwrite(str(d / "a.png"), p.img0)
-    cv2.imwrite(str(d / "b.png"), p.img1)
-    cv2.imwrite(str(d / "small.png"), p.img1[:240, :320])
-    cv2.imwrite(str(d / "blank.png"), np.full((480, 640), 128, np.uint8))
-    (d / "text.png").write_text("not an image")
-    return d, p
 
 
 def one_error_line(r):
@@ -40,8 +19,8 @@ def one_error_line(r):
     return lines[0]
 
 
-def test_estimate_writes_geometry_and_plan_reads_it(tmp_path, images):
-    d, p = images
+def test_estimate_writes_geometry_and_plan_reads_it(tmp_path, paper_pair):
+    d, p = paper_pair
     out = tmp_path / "g.yaml"
     r = run("estimate", d / "a.png", d / "b.png", "-o", out, "--points", "10")
     assert r.returncode == 0, r.stderr
@@ -56,16 +35,16 @@ def test_estimate_writes_geometry_and_plan_reads_it(tmp_path, images):
     assert plan.read_text().splitlines()[0].startswith("tau,point")
 
 
-def test_plan_directly_from_images(tmp_path, images):
-    d, _ = images
+def test_plan_directly_from_images(tmp_path, paper_pair):
+    d, _ = paper_pair
     out = tmp_path / "p.csv"
     r = run("plan", d / "a.png", d / "b.png", "--features", "orb", "-o", out)
     assert r.returncode == 0, r.stderr
     assert out.exists()
 
 
-def test_estimate_with_camera_file_and_matches_file(tmp_path, images):
-    d, p = images
+def test_estimate_with_camera_file_and_matches_file(tmp_path, paper_pair):
+    d, p = paper_pair
     cam = tmp_path / "cam.yaml"
     cam.write_text(yaml.safe_dump({
         "image_width": 640, "image_height": 480, "camera_name": "synthetic",
@@ -100,8 +79,8 @@ def test_estimate_with_camera_file_and_matches_file(tmp_path, images):
     ("camera", 3, "camera file not found"),
     ("matches", 5, "correspondences"),
 ])
-def test_bad_input_one_line_exit_code_nothing_written(tmp_path, images, case, code, needle):
-    d, _ = images
+def test_bad_input_one_line_exit_code_nothing_written(tmp_path, paper_pair, case, code, needle):
+    d, _ = paper_pair
     a, b = d / "a.png", d / "b.png"
     extra = []
     if case == "missing":
@@ -208,7 +187,7 @@ MBT_CONFIG = """<?xml version="1.0"?>
 """
 
 
-def test_visp_tracker_config_camera(tmp_path, images):
+def test_visp_tracker_config_camera(tmp_path, paper_pair):
     """ViSP model-based tracker config (vpMbtXmlGenericParser: <conf><camera> with u0, v0, px, py, no <model>)."""
     from ibvsplan.io.camera_file import load_camera
 
@@ -228,7 +207,7 @@ def test_visp_tracker_config_camera(tmp_path, images):
     with pytest.raises(InputError, match="lacks <py>"):
         load_camera(bad)
     # from the command line, on the rendered pair (its K differs: the result only has to run with this K)
-    d, _ = images
+    d, _ = paper_pair
     out = tmp_path / "g.yaml"
     r = run("estimate", d / "a.png", d / "b.png", "--camera", f, "-o", out)
     assert r.returncode == 0, r.stderr
@@ -297,10 +276,10 @@ def test_every_cli_option_is_accepted_by_geometry_from_inputs():
     assert str(defaults["points"]) == str(ESTIMATION_OPTION_DEFAULTS["points"])
 
 
-def test_mask_per_image(tmp_path, images):
+def test_mask_per_image(tmp_path, paper_pair):
     import cv2
 
-    d, _ = images
+    d, _ = paper_pair
     m = np.zeros((480, 640), np.uint8)
     m[100:400, 150:500] = 255
     cv2.imwrite(str(tmp_path / "m.png"), m)
@@ -311,8 +290,8 @@ def test_mask_per_image(tmp_path, images):
     assert p0[:, 0].min() >= 149 and p0[:, 0].max() <= 500 and p0[:, 1].min() >= 99 and p0[:, 1].max() <= 400
 
 
-def test_estimate_output_is_deterministic(tmp_path, images):
-    d, _ = images
+def test_estimate_output_is_deterministic(tmp_path, paper_pair):
+    d, _ = paper_pair
     outs = []
     for k in range(2):
         out = tmp_path / f"g{k}.yaml"

@@ -17,9 +17,48 @@ Pure numpy/scipy, pixels in, pixels out; no K anywhere.  Points are (n, 2) rows 
 
 from __future__ import annotations
 
+from typing import Iterable
+
 import numpy as np
 
-__all__ = ["homog", "sampson_px", "estimate_epipole", "refine_epipole", "depths_given_epipole", "skew"]
+from .twoview import rotation_angle_deg
+
+__all__ = ["homog", "sampson_px", "estimate_epipole", "refine_epipole", "depths_given_epipole", "skew", "RouteResult"]
+
+
+class RouteResult:
+    """What the results of the two routes built on this module share (``probe.ProbeResult``,
+    ``infinity.InfinityResult``, frozen dataclasses with ``G_0_from_1``, ``kept``, ``checks``, ``warnings``):
+    read-only validated arrays and the rotation angle of G."""
+
+    def _freeze(self, fixed: Iterable[tuple[str, tuple[int, ...]]], indices: Iterable[str], per_kept: Iterable[str],
+                unit: str) -> None:
+        """Validate and freeze (for ``__post_init__``): ``fixed`` finite float arrays of the given shapes,
+        ``indices`` int arrays (``kept`` among them), ``per_kept`` finite floats, one per kept ``unit``."""
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731  (frozen dataclass)
+        for name, shape in fixed:
+            a = np.array(getattr(self, name), np.float64)
+            if a.shape != shape or not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} must be finite {shape}")
+            a.setflags(write=False)
+            set_(name, a)
+        for name in indices:
+            a = np.array(getattr(self, name), np.int64).ravel()
+            a.setflags(write=False)
+            set_(name, a)
+        for name in per_kept:
+            a = np.array(getattr(self, name), np.float64).ravel()
+            if a.shape != self.kept.shape or not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} must be finite, one value per kept {unit}")
+            a.setflags(write=False)
+            set_(name, a)
+        set_("checks", dict(self.checks))
+        set_("warnings", tuple(self.warnings))
+
+    @property
+    def theta_deg(self) -> float:
+        """Rotation angle of G (similar to R: same eigenvalues, so trace G = 1 + 2 cos theta)."""
+        return rotation_angle_deg(self.G_0_from_1)
 
 
 def homog(p: np.ndarray) -> np.ndarray:

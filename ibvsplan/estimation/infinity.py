@@ -25,7 +25,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import EstimationError
-from .epipole import depths_given_epipole, estimate_epipole, homog
+from .epipole import RouteResult, depths_given_epipole, estimate_epipole, homog
+from .twoview import rotation_angle_deg
 
 __all__ = ["InfinityResult", "estimate_infinity", "MIN_FAR", "MIN_NEAR", "FAR_PARALLAX_PX", "RANSAC_PX"]
 
@@ -44,7 +45,7 @@ _HINT_FAR = ("put --infinity-roi X,Y,W,H (or --infinity-mask MASK.png) over genu
 
 
 @dataclass(frozen=True)
-class InfinityResult:
+class InfinityResult(RouteResult):
     """The infinity route's estimate (eq. 3), one scale zeta (median Z0 = 1).
 
     Attributes
@@ -70,29 +71,8 @@ class InfinityResult:
     warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731  (frozen dataclass)
-        for name, shape in (("G_0_from_1", (3, 3)), ("g_0_from_1", (3,))):
-            a = np.array(getattr(self, name), np.float64)
-            if a.shape != shape or not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite {shape}")
-            a.setflags(write=False)
-            set_(name, a)
-        for name in ("kept", "far_inliers"):
-            a = np.array(getattr(self, name), np.int64).ravel()
-            a.setflags(write=False)
-            set_(name, a)
-        for name in ("Z0_rel", "Z1_rel", "residual_px"):
-            a = np.array(getattr(self, name), np.float64).ravel()
-            if a.shape != self.kept.shape or not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite, one value per kept match")
-            a.setflags(write=False)
-            set_(name, a)
-        set_("checks", dict(self.checks))
-        set_("warnings", tuple(self.warnings))
-
-    @property
-    def theta_deg(self) -> float:
-        return float(np.degrees(np.arccos(np.clip((np.trace(self.G_0_from_1) - 1) / 2, -1.0, 1.0))))
+        self._freeze((("G_0_from_1", (3, 3)), ("g_0_from_1", (3,))), ("kept", "far_inliers"),
+                     ("Z0_rel", "Z1_rel", "residual_px"), "match")
 
 
 def _transfer(H: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -205,6 +185,6 @@ def estimate_infinity(p0_px: np.ndarray, p1_px: np.ndarray, far_mask: np.ndarray
         raise EstimationError(f"only {idx.size} near matches reproject within {2 * thr:g} px", hint=_HINT_FAR)
     s = 1.0 / float(np.median(Z0))
     checks["residual_median_px"] = float(np.median(res))
-    checks["theta_deg"] = float(np.degrees(np.arccos(np.clip((np.trace(G) - 1) / 2, -1, 1))))
+    checks["theta_deg"] = rotation_angle_deg(G)
     return InfinityResult(G_0_from_1=G, g_0_from_1=g * s, Z0_rel=Z0 * s, Z1_rel=Z1 * s, kept=idx, far_inliers=i_far[inl],
                           residual_px=res, checks=checks, warnings=tuple(warnings))

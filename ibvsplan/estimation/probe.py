@@ -48,7 +48,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import EstimationError
-from .epipole import depths_given_epipole, estimate_epipole, homog, sampson_px, skew
+from .epipole import RouteResult, depths_given_epipole, estimate_epipole, homog, sampson_px, skew
+from .twoview import rotation_angle_deg
 
 __all__ = ["ProbeResult", "estimate_probe", "join_tracks", "TranslationTest", "probe_translation_test", "MIN_TRACKS",
            "MIN_PROBE_FLOW_PX", "PROBE_TEST_STAT", "PROBE_EXCESS_RATIO", "PROBE_WEAK_RATIO", "MIN_OFF_PLANE",
@@ -103,7 +104,7 @@ _HINT_NO_K = "plan without the probe, with --camera FILE (or --focal PX): the ca
 
 
 @dataclass(frozen=True)
-class ProbeResult:
+class ProbeResult(RouteResult):
     """The probe route's estimate (eq. 3, frame 0 = initial, frame 1 = goal), one scale zeta (median Z0 = 1).
 
     Attributes
@@ -130,29 +131,8 @@ class ProbeResult:
     warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731  (frozen dataclass)
-        for name, shape in (("G_0_from_1", (3, 3)), ("g_0_from_1", (3,)), ("e_0_from_2", (3,))):
-            a = np.array(getattr(self, name), np.float64)
-            if a.shape != shape or not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite {shape}")
-            a.setflags(write=False)
-            set_(name, a)
-        kept = np.array(self.kept, np.int64).ravel()
-        kept.setflags(write=False)
-        set_("kept", kept)
-        for name in ("Z0_rel", "Z1_rel", "Z2_rel", "residual_px"):
-            a = np.array(getattr(self, name), np.float64).ravel()
-            if a.shape != kept.shape or not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite, one value per kept track")
-            a.setflags(write=False)
-            set_(name, a)
-        set_("checks", dict(self.checks))
-        set_("warnings", tuple(self.warnings))
-
-    @property
-    def theta_deg(self) -> float:
-        """Rotation angle of G (similar to R: same eigenvalues, so trace G = 1 + 2 cos theta)."""
-        return float(np.degrees(np.arccos(np.clip((np.trace(self.G_0_from_1) - 1) / 2, -1.0, 1.0))))
+        self._freeze((("G_0_from_1", (3, 3)), ("g_0_from_1", (3,)), ("e_0_from_2", (3,))), ("kept",),
+                     ("Z0_rel", "Z1_rel", "Z2_rel", "residual_px"), "track")
 
 
 def join_tracks(ids_a, p0_a, p1_a, ids_b, p0_b, p2_b, tol_px: float = 1e-6) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
@@ -996,7 +976,7 @@ def estimate_probe(p0_px: np.ndarray, p2_px: np.ndarray, p1_px: np.ndarray, *, r
         warnings.append(f"G is uncertain (relative standard deviation {100 * rel_std:.1f} %): little relief for this noise")
     if n_off < 3 * MIN_OFF_PLANE:
         warnings.append(f"little relief: only {n_off} of {keep.size} tracks lie off the dominant plane; G rests on them")
-    checks["theta_deg"] = float(np.degrees(np.arccos(np.clip((np.trace(G) - 1) / 2, -1, 1))))
+    checks["theta_deg"] = rotation_angle_deg(G)
     checks["epipole_probe"] = [float(v) for v in e / np.linalg.norm(e)]
     return ProbeResult(G_0_from_1=G, g_0_from_1=g, e_0_from_2=e, Z0_rel=Z0k, Z1_rel=Z1k, Z2_rel=Z2k, kept=keep,
                        residual_px=res.max(axis=1), checks=checks, warnings=tuple(warnings))
