@@ -33,22 +33,19 @@ from ibvsplan.estimation.probe import estimate_probe, probe_translation_test
 from ibvsplan.estimation.twoview import estimate_two_view
 from ibvsplan.synthetic_images import render_probe_triplet, sample_tracks
 
+# the error measures of the route tests (tests/_routes.py): one definition for the tests and these numbers
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _routes import G_rel_err, rot_err_deg as rot_err  # noqa: E402
+
 FAR_M = 50.0
 PROBE_T = np.array([0.04, -0.02, 0.01])
 #: axes of the probe rotations: in the image plane (the hardest to see), oblique, and the optical axis
 AXES = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (1.0, 1.0, 0.0), (1.0, -1.0, 0.5), (0.3, 1.0, 0.2), (0.0, 0.0, 1.0))
 
 
-def rot_err(G, K, R):
-    U, _, Vt = np.linalg.svd(np.linalg.inv(K) @ G @ K)
-    E = (U @ Vt).T @ R
-    return float(np.degrees(np.arccos(np.clip((np.trace(E) - 1) / 2, -1, 1))))
-
-
 def g_err(G, K, R):
-    Gt = K @ R @ np.linalg.inv(K)
-    G = G / np.cbrt(np.linalg.det(G))
-    return float(np.linalg.norm(G - Gt) / np.linalg.norm(Gt))
+    """G_rel_err after scaling G to det 1 (a route's G may carry any scale)."""
+    return G_rel_err(G / np.cbrt(np.linalg.det(G)), K, R)
 
 
 def Kf(K, scale):
