@@ -42,7 +42,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterator
+from typing import TYPE_CHECKING, Any, Callable, Iterator, TypeVar
 
 import numpy as np
 
@@ -50,6 +50,8 @@ from ..errors import BagError, InputError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..types import Plan
+
+_T = TypeVar("_T")
 
 __all__ = [
     "BAG_KINDS",
@@ -466,57 +468,60 @@ def read_plan_bag(path: "str | os.PathLike[str]", topic: str = PLAN_TOPIC) -> di
     Returns a dict with keys ``algorithm, ids, tau, t_s (or None), p_px, Z_rel, image_size,
     fov, visible, min_clearance_px, endpoint_residual_px, warnings, stamp_ns``.
     """
-    from .bags import open_bag
 
-    with open_bag(path) as r:
-        conns = [c for c in r.connections if c.topic == topic]
-        if not conns:
-            raise BagError(f"no plan topic {topic} in the bag", where=str(path))
-        for c, t, raw in r.messages(connections=conns):
-            m = r.deserialize(raw, c.msgtype)
-            T, n = int(m.num_samples), int(m.num_points)
-            p = np.stack([np.asarray(m.u, float).reshape(T, n), np.asarray(m.v, float).reshape(T, n)], axis=-1)
-            return {
-                "algorithm": m.algorithm,
-                "ids": tuple(m.point_ids),
-                "tau": np.asarray(m.tau, float),
-                "t_s": np.asarray(m.time_from_start, float) if len(m.time_from_start) else None,
-                "p_px": p,
-                "Z_rel": np.asarray(m.z_rel, float).reshape(T, n),
-                "image_size": (int(m.image_width), int(m.image_height)),
-                "fov": tuple(float(x) for x in m.fov),
-                "visible": bool(m.visible),
-                "min_clearance_px": float(m.min_clearance_px),
-                "endpoint_residual_px": float(m.endpoint_residual_px),
-                "warnings": tuple(m.warnings),
-                "stamp_ns": int(t),
-            }
-    raise BagError(f"plan topic {topic} has no messages", where=str(path))
+    def convert(m: Any, msgtype: str, t: int) -> dict[str, Any]:
+        T, n = int(m.num_samples), int(m.num_points)
+        p = np.stack([np.asarray(m.u, float).reshape(T, n), np.asarray(m.v, float).reshape(T, n)], axis=-1)
+        return {
+            "algorithm": m.algorithm,
+            "ids": tuple(m.point_ids),
+            "tau": np.asarray(m.tau, float),
+            "t_s": np.asarray(m.time_from_start, float) if len(m.time_from_start) else None,
+            "p_px": p,
+            "Z_rel": np.asarray(m.z_rel, float).reshape(T, n),
+            "image_size": (int(m.image_width), int(m.image_height)),
+            "fov": tuple(float(x) for x in m.fov),
+            "visible": bool(m.visible),
+            "min_clearance_px": float(m.min_clearance_px),
+            "endpoint_residual_px": float(m.endpoint_residual_px),
+            "warnings": tuple(m.warnings),
+            "stamp_ns": t,
+        }
+
+    return _read_first(path, topic, "plan", convert)
 
 
 def read_trajectory_bag(path: "str | os.PathLike[str]", topic: str = TRAJECTORY_TOPIC) -> dict[str, Any]:
     """Read the first JointTrajectory on ``topic`` back: ``joint_names``, ``t`` (T,) time_from_start in s,
     ``positions`` / ``velocities`` / ``accelerations`` (T, J) (None when empty), ``stamp_ns``, ``msgtype``."""
+
+    def convert(msg: Any, msgtype: str, t: int) -> dict[str, Any]:
+        def stack(name: str) -> np.ndarray | None:
+            rows = [np.asarray(getattr(pt, name), float) for pt in msg.points]
+            return np.stack(rows) if rows and all(x.size for x in rows) else None
+
+        return {
+            "msgtype": msgtype,
+            "joint_names": list(msg.joint_names),
+            "t": np.array([pt.time_from_start.sec + 1e-9 * pt.time_from_start.nanosec for pt in msg.points]),
+            "positions": stack("positions"),
+            "velocities": stack("velocities"),
+            "accelerations": stack("accelerations"),
+            "stamp_ns": t,
+        }
+
+    return _read_first(path, topic, "trajectory", convert)
+
+
+def _read_first(path: "str | os.PathLike[str]", topic: str, what: str, convert: Callable[[Any, str, int], _T]) -> _T:
+    """``convert(message, msgtype, stamp_ns)`` of the first message on ``topic`` (inside the open bag); BagError
+    naming ``what`` when the topic is missing or has no message."""
     from .bags import open_bag
 
     with open_bag(path) as r:
         conns = [c for c in r.connections if c.topic == topic]
         if not conns:
-            raise BagError(f"no trajectory topic {topic} in the bag", where=str(path))
+            raise BagError(f"no {what} topic {topic} in the bag", where=str(path))
         for c, t, raw in r.messages(connections=conns):
-            msg = r.deserialize(raw, c.msgtype)
-
-            def stack(name: str) -> np.ndarray | None:
-                rows = [np.asarray(getattr(pt, name), float) for pt in msg.points]
-                return np.stack(rows) if rows and all(x.size for x in rows) else None
-
-            return {
-                "msgtype": c.msgtype,
-                "joint_names": list(msg.joint_names),
-                "t": np.array([pt.time_from_start.sec + 1e-9 * pt.time_from_start.nanosec for pt in msg.points]),
-                "positions": stack("positions"),
-                "velocities": stack("velocities"),
-                "accelerations": stack("accelerations"),
-                "stamp_ns": int(t),
-            }
-    raise BagError(f"trajectory topic {topic} has no messages", where=str(path))
+            return convert(r.deserialize(raw, c.msgtype), c.msgtype, int(t))
+    raise BagError(f"{what} topic {topic} has no messages", where=str(path))
