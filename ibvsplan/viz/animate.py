@@ -13,7 +13,6 @@ for ``hold_s`` (1 s) so a looping player shows the goal.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import tempfile
 from pathlib import Path
@@ -22,6 +21,7 @@ from typing import Iterator, Sequence
 import cv2
 import numpy as np
 
+from ..io.images import quiet_stderr  # OpenCV/FFmpeg print to fd 2 directly
 from . import figures as fg
 
 __all__ = ["VIDEO_SUFFIXES", "ANIMATED_IMAGE_SUFFIXES", "animation_suffixes", "animation_times",
@@ -200,26 +200,6 @@ def _label_offsets(panel, img: np.ndarray, anchors: np.ndarray, ids: Sequence[st
     return out
 
 
-@contextlib.contextmanager
-def _stderr_to_file() -> Iterator[list]:
-    """Redirect the process's fd 2 (OpenCV/FFmpeg print there directly) to a temp file; yields [text]."""
-    captured: list[str] = []
-    try:
-        fd = os.dup(2)
-    except OSError:  # pragma: no cover - no stderr at all
-        yield captured
-        return
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
-        try:
-            yield captured
-        finally:
-            os.dup2(fd, 2)
-            os.close(fd)
-            tmp.seek(0)
-            captured.append(tmp.read().decode(errors="replace"))
-
-
 def write_animation(path: "str | os.PathLike[str]", frames: "Sequence[np.ndarray] | Iterator[np.ndarray]",
                     fps: float = 25.0, webp_quality: int = 90) -> int:
     """Write ``frames`` (BGR uint8, one size) to ``path`` by its suffix, atomically; returns the frame count.
@@ -238,7 +218,7 @@ def write_animation(path: "str | os.PathLike[str]", frames: "Sequence[np.ndarray
     try:
         if suf in VIDEO_SUFFIXES:
             writer = None
-            with _stderr_to_file() as log:
+            with quiet_stderr() as log:
                 for fr in frames:
                     if writer is None:
                         h, w = fr.shape[:2]
@@ -251,7 +231,7 @@ def write_animation(path: "str | os.PathLike[str]", frames: "Sequence[np.ndarray
                 if writer is not None:
                     writer.release()
             if not ok or n == 0 or os.path.getsize(tmp) == 0:
-                detail = " ".join((log[0] if log else "").split())[:200]
+                detail = " ".join(log.text.split())[:200]
                 raise InputError(f"OpenCV could not write a {suf} video" + (f" ({detail})" if detail else ""),
                                  where=str(path), hint="try another format: " + ", ".join(animation_suffixes()))
         else:
@@ -275,10 +255,10 @@ def write_animation(path: "str | os.PathLike[str]", frames: "Sequence[np.ndarray
             anim.frames = fr_list
             anim.durations = [int(round(k * ms)) for k in durations]
             anim.loop_count = 0
-            with _stderr_to_file() as log:
+            with quiet_stderr() as log:
                 ok = bool(cv2.imwriteanimation(tmp, anim, [cv2.IMWRITE_WEBP_QUALITY, int(webp_quality)] if suf == ".webp" else []))
             if not ok:
-                detail = " ".join((log[0] if log else "").split())[:200]
+                detail = " ".join(log.text.split())[:200]
                 raise InputError(f"OpenCV could not write an animated {suf}" + (f" ({detail})" if detail else ""),
                                  where=str(path), hint="try .mp4 or .avi")
         os.chmod(tmp, 0o644)
