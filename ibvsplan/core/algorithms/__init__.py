@@ -152,24 +152,20 @@ class PointPaths:
                 k1 = min(T, k0 + rows)
                 c = slice(k0, k1)
                 t = tmp[:, : k1 - k0]
-                # the products go straight into the outputs (component by component, contiguous rows)
-                for j, out in ((0, P[0, c]), (1, P[1, c]), (2, Z[c])):
-                    np.matmul(B[0][j, c], X, out=out)
+                _products_into(B[0], X, c, P, Z)
                 iz = 1.0 / Z[c]
                 Pc = P[:, c]
                 Pc *= iz
                 if Pd is None:
                     continue
-                for j, out in ((0, Pd[0, c]), (1, Pd[1, c]), (2, Zd[c])):
-                    np.matmul(B[1][j, c], X, out=out)
+                _products_into(B[1], X, c, Pd, Zd)
                 Pdc = Pd[:, c]
                 np.multiply(Pc, Zd[c], out=t)
                 Pdc -= t
                 Pdc *= iz
                 if Pdd is None:
                     continue
-                for j, out in ((0, Pdd[0, c]), (1, Pdd[1, c]), (2, Zdd[c])):
-                    np.matmul(B[2][j, c], X, out=out)
+                _products_into(B[2], X, c, Pdd, Zdd)
                 Pddc = Pdd[:, c]
                 np.multiply(Pc, Zdd[c], out=t)
                 Pddc -= t
@@ -179,6 +175,13 @@ class PointPaths:
                 Pddc *= iz
         view = lambda a: None if a is None else a.transpose(1, 2, 0)  # noqa: E731
         return view(P), Z, (view(Pd), Zd, view(Pdd), Zdd), Z.min(axis=1)
+
+
+def _products_into(Bd: np.ndarray, X: np.ndarray, c: slice, P: np.ndarray, Z: np.ndarray) -> None:
+    """Samples ``c`` of ``w^(d) = Bd @ X`` (Bd (3, T, 7), X (7, m)) written straight into the outputs: components
+    u, v into P (2, T, m), the third into Z (T, m) (component by component, contiguous rows)."""
+    for j, out in ((0, P[0, c]), (1, P[1, c]), (2, Z[c])):
+        np.matmul(Bd[j, c], X, out=out)
 
 
 @dataclass(frozen=True)
