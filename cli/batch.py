@@ -12,14 +12,15 @@ from ._estimation_options import estimation_options
 from ._help import BATCH, OUTPUT, PLANNING, GroupedCommand
 
 PLAN_OPTS = ("algorithm", "samples", "margin", "duration", "select_point")
-BATCH_OWN = ("bags", "out_dir", "jobs", "keep_going", "force", "shard", "quiet", "write_bag") + PLAN_OPTS
+BATCH_OWN = ("bags", "out_dir", "jobs", "keep_going", "force", "shard", "quiet", "write_bag", "normalized",
+             "camera_path") + PLAN_OPTS
 ALGORITHM_NAMES = ("a", "b", "c", "cmin")
 
 
 @click.command(
     "batch",
     cls=GroupedCommand,
-    help_groups={OUTPUT: ("out_dir", "write_bag"), BATCH: ("jobs", "keep_going", "force", "shard", "quiet"),
+    help_groups={OUTPUT: ("out_dir", "normalized", "camera_path", "write_bag"), BATCH: ("jobs", "keep_going", "force", "shard", "quiet"),
                  PLANNING: PLAN_OPTS},
     context_settings={"help_option_names": ["-h", "--help"]},
 )
@@ -49,6 +50,12 @@ ALGORITHM_NAMES = ("a", "b", "c", "cmin")
     "joints <id>/u, <id>/v, <id>/Z with velocities and accelerations) and /ibvsplan/plan "
     "(ibvsplan_msgs/msg/ImagePointPlan): DIR/BAGNAME.plan.bag (ROS1) or DIR/BAGNAME_plan/ (ROS2).",
 )
+@click.option("--normalized", is_flag=True,
+              help="Also write normalised coordinates x, y (and dx_dt, dy_dt with --duration) of the undistorted "
+                   "pixels with each bag's K, as `ibvsplan plan --normalized`; a bag without any K fails.")
+@click.option("--camera-path", "camera_path", is_flag=True,
+              help="Also write DIR/BAGNAME.tum: the planned camera pose of every sample (TUM format, frame = "
+                   "initial camera, translation up to scale), as `ibvsplan plan --camera-path`.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no per-bag messages on stderr.")
 @click.option("--algorithm", "-a", type=click.Choice(ALGORITHM_NAMES), default=None,
               help="Planning algorithm, as in `ibvsplan plan`. [default: cmin]")
@@ -71,6 +78,7 @@ def batch(**kw) -> None:
       ibvsplan batch datasets/bags --out-dir plans              # a folder of bags
       ibvsplan batch runs/*.bag --out-dir plans --jobs 2
       ibvsplan batch runs/ --out-dir plans --topic /camera/image_raw --goal-time 4.5
+      ibvsplan batch runs/ --out-dir plans --duration 8 --normalized --camera-path --write-bag
       # Slurm array job, task K of 8:
       ibvsplan batch runs/ --out-dir plans --shard $SLURM_ARRAY_TASK_ID/8 -q
 
@@ -133,6 +141,7 @@ def _batch(kw: dict) -> None:
             res = run_batch(
                 kw["bags"], kw["out_dir"], jobs=kw["jobs"], keep_going=kw["keep_going"], force=kw["force"],
                 shard=kw["shard"], input_opts=input_opts, plan_opts=plan_opts, on_result=tick, write_bag=kw["write_bag"],
+                normalized=kw["normalized"], camera_path=kw["camera_path"],
             )
         for w in warnings:
             info(f"warning: {w}")
@@ -142,6 +151,7 @@ def _batch(kw: dict) -> None:
         res = run_batch(
             kw["bags"], kw["out_dir"], jobs=kw["jobs"], keep_going=kw["keep_going"], force=kw["force"],
             shard=kw["shard"], input_opts=input_opts, plan_opts=plan_opts, on_result=on_result, write_bag=kw["write_bag"],
+            normalized=kw["normalized"], camera_path=kw["camera_path"],
         )
     c = res.counts
     if not quiet:

@@ -153,14 +153,18 @@ def shard_inputs(inputs: Sequence[str], shard: tuple[int, int] | None) -> list[s
     return [x for i, x in enumerate(s) if i % n == k]
 
 
-def outputs_for(bag: str, out_dir: "str | os.PathLike[str]", write_bag: bool = False) -> tuple[Path, ...]:
+def outputs_for(bag: str, out_dir: "str | os.PathLike[str]", write_bag: bool = False,
+                camera_path: bool = False) -> tuple[Path, ...]:
     """``(DIR/N.csv, DIR/N.yaml)``, plus the plan bag ``DIR/N.plan.bag`` (ROS1) or ``DIR/N_plan/``
-    (ROS2, same storage as the input) when ``write_bag``."""
+    (ROS2, same storage as the input) when ``write_bag``, plus the camera path ``DIR/N.tum`` (TUM format)
+    when ``camera_path``."""
     name = bag_name(bag)
     d = Path(out_dir)
     outs: tuple[Path, ...] = (d / f"{name}.csv", d / f"{name}.yaml")
     if write_bag:
         outs += (d / (f"{name}.plan.bag" if Path(bag).suffix == ".bag" else f"{name}_plan"),)
+    if camera_path:
+        outs += (d / f"{name}.tum",)
     return outs
 
 
@@ -181,12 +185,14 @@ def is_up_to_date(bag: str, outputs: Sequence[Path]) -> bool:
         return False
 
 
-def options_fingerprint(input_opts: dict, plan_opts: dict) -> str:
+def options_fingerprint(input_opts: dict, plan_opts: dict, normalized: bool = False) -> str:
     """A short stable digest of the options that shape a plan (stored in each YAML plan's ``info``)."""
     import hashlib
     import json
 
     keep = {k: v for k, v in {**input_opts, **plan_opts}.items() if v is not None}
+    if normalized:  # only when set: the fingerprints of plans made without it do not change
+        keep["normalized"] = True
     text = json.dumps(keep, sort_keys=True, default=str)
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
@@ -223,8 +229,13 @@ def _find_inliers(report: Any) -> Any:
     return ""
 
 
-def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write_bag: bool = False) -> dict[str, Any]:
+def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write_bag: bool = False,
+                normalized: bool = False, camera_path: bool = False) -> dict[str, Any]:
     """Plan for one bag and write ``DIR/N.csv`` and ``DIR/N.yaml``; returns the metrics of a summary row.
+
+    ``normalized``: the plan also in normalised coordinates x, y (as ``ibvsplan plan --normalized``);
+    ``camera_path``: also ``DIR/N.tum``, the planned camera poses (as ``ibvsplan plan --camera-path``).
+    Both need a K (a CameraInfo, ``--camera``/``--focal`` or the self-calibration): UsageError otherwise.
 
     ``write_bag``: also a copy of the bag with the plan on ``/ibvsplan/plan`` (ImagePointPlan) and
     ``/ibvsplan/trajectory`` (trajectory_msgs/msg/JointTrajectory)
@@ -251,8 +262,17 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
                                   "(sub-folders of sub-folders are not searched: name them)")
         raise InputError("not a bag (ROS1 .bag, ROS2 folder, .db3 or .mcap)", where=bag)
     geometry, report = geometry_from_inputs([bag], **input_opts)
+    K = None
+    if normalized or camera_path:
+        from .core.kinematics import known_K
+
+        K = known_K(geometry, "--normalized" if normalized else "--camera-path")
     # the bag's JointTrajectory carries accelerations too
     p = plan_fn(geometry, **plan_opts, **({"derivatives": 2} if write_bag else {}))
+    if normalized:
+        from .core.kinematics import with_normalized
+
+        p = with_normalized(p, K)  # of the undistorted pixels, before the re-distortion below (as `plan`)
     import dataclasses
 
     from . import pipeline
@@ -262,14 +282,19 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
     est_warnings = [w for w in (report.get("warnings", []) if isinstance(report, dict) else []) if w not in p.warnings]
     inliers = _find_inliers(report)
     p = dataclasses.replace(p, warnings=tuple(est_warnings) + tuple(p.warnings),
-                            info={**p.info, "batch_options": options_fingerprint(input_opts, plan_opts),
+                            info={**p.info, "batch_options": options_fingerprint(input_opts, plan_opts, normalized),
                                   "batch_inliers": inliers})
 
+    planned = p
     to_output = getattr(pipeline, "plan_to_output_pixels", None)  # raw (re-distorted) pixels, as `ibvsplan plan`
     if to_output is not None:
         p = to_output(p, geometry)
-    outs = outputs_for(bag, out_dir, write_bag)
+    outs = outputs_for(bag, out_dir, write_bag, camera_path)
     write_plan(p, outs[0])
+    if camera_path:
+        from .io.camera_path_file import write_camera_path
+
+        write_camera_path(planned, outs[-1], K)
     if write_bag:
         from .io.bag_writer import copy_bag_with_plan
 
@@ -319,11 +344,13 @@ def _run_task(task: tuple) -> dict[str, Any]:
 
     A failed bag writes nothing and removes nothing: outputs of an earlier run stay in place.
     """
-    bag, out_dir, input_opts, plan_opts, worker, write_bag = task
+    bag, out_dir, input_opts, plan_opts, worker, write_bag, extras = task
     row: dict[str, Any] = {"bag": bag, "status": "ok"}
     fn = worker or process_bag
+    # the optional outputs are passed only when asked for: a custom worker need not know them
+    kwargs = {k: True for k, v in {"write_bag": write_bag, **extras}.items() if v}
     try:
-        row.update(fn(bag, out_dir, input_opts, plan_opts, **({"write_bag": True} if write_bag else {})) or {})
+        row.update(fn(bag, out_dir, input_opts, plan_opts, **kwargs) or {})
     except IbvsplanError as exc:
         row.update(status="error", error=exc.one_line())
     except MemoryError:
@@ -643,10 +670,13 @@ def run_batch(
     worker: Callable[..., dict] | None = None,
     write_bag: bool = False,
     threads_per_job: int | None = 1,
+    normalized: bool = False,
+    camera_path: bool = False,
 ) -> BatchResult:
     """Run the batch; see the module doc.  ``on_result`` is called once per bag (progress).
 
     ``threads_per_job``: OpenCV/BLAS threads per process when ``jobs > 1`` (None = library defaults).
+    ``write_bag``, ``normalized``, ``camera_path``: the optional outputs of :func:`process_bag`.
     ``worker`` replaces :func:`process_bag` (must be a picklable top-level function when
     ``jobs > 1``).  Raises InputError for a bad shard spec, an out-dir that cannot be
     created, a summary path that is a folder, or two bags with the same output name.
@@ -678,15 +708,15 @@ def run_batch(
 
     rows: list[dict[str, Any]] = []
     todo: list[str] = []
-    fingerprint = options_fingerprint(input_opts, plan_opts)
+    fingerprint = options_fingerprint(input_opts, plan_opts, normalized)
 
     def current(b: str) -> bool:
-        outs = outputs_for(b, out, write_bag)
+        outs = outputs_for(b, out, write_bag, camera_path)
         return is_up_to_date(b, outs) and (custom_worker or has_fingerprint(outs, fingerprint))
 
     def with_metrics(row: dict[str, Any], b: str) -> dict[str, Any]:
         """Fill empty metrics from the bag's YAML plan, else from the previous summary's ok/skipped row."""
-        have = plan_metrics(outputs_for(b, out, write_bag)[1])
+        have = plan_metrics(outputs_for(b, out, write_bag, camera_path)[1])
         old = previous.get(b)
         if old and old.get("status") in ("ok", "skipped"):
             have = {**{c: old.get(c, "") for c in _METRICS}, **have}
@@ -704,7 +734,8 @@ def run_batch(
         else:
             todo.append(b)
 
-    tasks = [(b, str(out), input_opts, plan_opts, worker, write_bag) for b in todo]
+    extras = {"normalized": normalized, "camera_path": camera_path}
+    tasks = [(b, str(out), input_opts, plan_opts, worker, write_bag, extras) for b in todo]
     done: set[str] = set()
 
     def _take(row: dict[str, Any]) -> bool:
@@ -712,7 +743,7 @@ def run_batch(
         if row["status"] == "ok":
             row.setdefault("outputs", "new")
         else:
-            note = _kept_note(b, outputs_for(b, out, write_bag), fingerprint, custom_worker)
+            note = _kept_note(b, outputs_for(b, out, write_bag, camera_path), fingerprint, custom_worker)
             row["outputs"] = "stale" if note else "none"
             if note:
                 row["error"] = f"{row.get('error', '')}; {note}"
@@ -746,7 +777,7 @@ def run_batch(
                 rows.append(with_metrics({"bag": b, "status": "ok", "outputs": "new",
                                           "error": "completed during cancellation"}, b))
             else:
-                note = _kept_note(b, outputs_for(b, out, write_bag), fingerprint, custom_worker)
+                note = _kept_note(b, outputs_for(b, out, write_bag, camera_path), fingerprint, custom_worker)
                 rows.append({"bag": b, "status": "cancelled", "outputs": "stale" if note else "none",
                              "error": why_not_run + (f"; {note}" if note else "")})
         write_text_atomic(summary_path, format_summary(rows))

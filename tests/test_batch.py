@@ -496,3 +496,45 @@ def test_sigterm_with_jobs_2_kills_the_workers_and_writes_the_summary(tmp_path):
         if r["status"] == "ok":
             assert (out / f"{Path(r['bag']).stem}.csv").read_text().startswith("tau,point,id,u,v,Z\n")
     assert not [f for f in out.iterdir() if f.name.startswith(".")]
+
+
+def test_batch_normalized_and_camera_path_match_plan_byte_for_byte(tmp_path):
+    """`batch --normalized --camera-path` writes what `plan BAG --normalized --camera-path F` writes, with the
+    bag's K (x = K^-1 p against the stored calibration); dropping --normalized redoes the bag, a lost .tum too."""
+    import subprocess
+    import sys
+
+    from ibvsplan.io.camera_path_file import read_camera_path
+    from ibvsplan.synthetic_images import render_pair
+
+    pair = render_pair("two_plane", "general", size=(320, 240))
+    src = tmp_path / "bags"
+    src.mkdir()
+    bag = write_image_bag(src / "r.bag", [pair.img0, pair.img1], K_=pair.K)
+    cli = [sys.executable, "-m", "ibvsplan"]
+    opts = ["--duration", "4", "--samples", "21"]
+    out = tmp_path / "out"
+    r = subprocess.run(cli + ["batch", str(src), "-o", str(out), *opts, "--normalized", "--camera-path", "-q"],
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run(cli + ["plan", str(bag), *opts, "--normalized", "--camera-path", str(tmp_path / "p.tum"),
+                              "-o", str(tmp_path / "p.csv")], capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    assert (out / "r.csv").read_bytes() == (tmp_path / "p.csv").read_bytes()
+    assert (out / "r.tum").read_bytes() == (tmp_path / "p.tum").read_bytes()
+    rows = list(csv.DictReader((out / "r.csv").open()))
+    p = np.array([[float(w["u"]), float(w["v"]), 1.0] for w in rows])
+    x = np.array([[float(w["x"]), float(w["y"]), 1.0] for w in rows])
+    np.testing.assert_allclose(x, p @ np.linalg.inv(pair.K).T, atol=1e-6)  # the bag's K, no distortion
+    t_s = read_camera_path(out / "r.tum")[0]
+    assert t_s[0] == 0 and t_s[-1] == pytest.approx(4.0)
+
+    def statuses(*extra):
+        subprocess.run(cli + ["batch", str(src), "-o", str(out), *opts, *extra, "-q"], check=True, timeout=180)
+        return [row["status"] for row in read_summary(out / "summary.csv")]
+
+    assert statuses("--normalized", "--camera-path") == ["skipped"]
+    assert statuses("--camera-path") == ["ok"]  # other options: redone
+    assert "x" not in (out / "r.csv").read_text().splitlines()[0].split(",")
+    (out / "r.tum").unlink()
+    assert statuses("--camera-path") == ["ok"] and (out / "r.tum").is_file()
