@@ -64,6 +64,9 @@ FEW_INLIERS = 30
 NOISY_PLANE_FACTOR = 3.0
 #: a translation that moves no inlier by more than this (px, beyond the rotation G) is unobservable: g = 0
 TRANSLATION_PX = 1.0
+#: recoverPose's cheirality test counts points up to this depth (in baselines): in effect no cap (far points
+#: are inliers of the rotation; the triangulation below and the parallax test judge their depths)
+CHEIRALITY_MAX_DEPTH = 1e9
 
 
 def rotation_angle_deg(R: np.ndarray) -> float:
@@ -222,7 +225,10 @@ def estimate_two_view(p0_px: np.ndarray, p1_px: np.ndarray, K: np.ndarray, *, K_
         except cv2.error:
             E, mE = None, None
         if E is not None and E.shape == (3, 3) and mE is not None:
-            nE0, R, t, mP = cv2.recoverPose(E, p1, p0, K, mask=mE.copy())
+            # cheirality without OpenCV's default depth cap of 50 baselines: with a short baseline it drops every
+            # far inlier (ViSP RGB-D 0-16: 465 of 465 E inliers -> 37), a homography then "explains" the rest and a
+            # scene with relief is decomposed as a plane (rotation 2x off, translation 100 deg off)
+            _, R, t, mP, _ = cv2.recoverPose(E, p1, p0, K, distanceThresh=CHEIRALITY_MAX_DEPTH, mask=mE.copy())
             inlE = mP.ravel() > 0
             nE = int(inlE.sum())
             E_pose = (R, t.ravel(), inlE)

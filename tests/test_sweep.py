@@ -1,0 +1,70 @@
+"""Defects found by the user-eye sweep of the released tool over ../shared/data, each pinned by a test that
+failed before its fix.  Real-data tests skip when ../shared/data is absent (``shared_data`` fixture)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ibvsplan.estimation.twoview import estimate_two_view, rotation_angle_deg
+
+
+def _angle_deg(a, b) -> float:
+    return float(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1.0, 1.0))))
+
+
+def _near_and_far_scene(seed: int):
+    """A table with relief at 0.5-1 m and a room at 2.5-6 m, seen from two poses 3.7 cm and 2 deg apart: the
+    far points are 70-170 baselines away (OpenCV's recoverPose caps its cheirality count at 50)."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    K = np.array([[600.0, 0, 320], [0, 600, 240], [0, 0, 1]])
+    n_near, n_far = 120, 240
+    m = n_near + n_far
+    uv = rng.uniform([20, 20], [620, 460], (m, 2))
+    Z = np.r_[rng.uniform(0.5, 1.0, n_near), rng.uniform(2.5, 6.0, n_far)]
+    X0 = (np.c_[uv, np.ones(m)] @ np.linalg.inv(K).T) * Z[:, None]
+    axis = np.array([0.3, 1.0, 0.2]) / np.linalg.norm([0.3, 1.0, 0.2])
+    R, _ = cv2.Rodrigues(np.radians(2.0) * axis)
+    t = np.array([0.035, 0.01, 0.005])
+    X1 = (X0 - t) @ R  # x0 = R x1 + t
+    q = X1 @ K.T
+    p0 = uv + rng.normal(0, 0.3, (m, 2))
+    p1 = q[:, :2] / q[:, 2:] + rng.normal(0, 0.3, (m, 2))
+    return p0, p1, K, R, t
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_short_baseline_far_points_count_as_essential_inliers(seed):
+    """Before: recoverPose's default depth cap (50 baselines) dropped the 240 far inliers, the homography then
+    'explained' more than 85 % of the 120 left and the scene with relief was decomposed as a plane: translation
+    direction 5-24 deg off.  Now every E inlier counts and the essential matrix is kept."""
+    p0, p1, K, R, t = _near_and_far_scene(seed)
+    r = estimate_two_view(p0, p1, K)
+    assert r.model == "essential", r.warnings
+    assert r.num_inliers_E >= 0.95 * p0.shape[0]
+    assert rotation_angle_deg(r.R_0_from_1.T @ R) < 0.1
+    assert _angle_deg(r.t_0_from_1, t) < 2.0
+
+
+def test_rbt_short_baseline_is_not_decomposed_as_a_plane(shared_data):
+    """ViSP RGB-D tabletop, frames 0 -> 20 (2.1 deg, 3.5 cm, scene at 0.9 m and a far room), K known.
+    Before: 112 of 422 E inliers counted, homography model, rotation 3.9 deg off (more than the motion), translation
+    103 deg off, no warning.  Now: essential matrix, 1.3 deg (SIFT+E on these frames is no better)."""
+    from ibvsplan.io.camera_file import load_camera
+    from ibvsplan.io.images import read_gray
+    from ibvsplan.pipeline import estimate_geometry
+
+    d = shared_data / "visp_rbt_sequence"
+    if not (d / "color_image_0020.png").exists():
+        pytest.skip("visp_rbt_sequence frames absent")
+    grid = json.loads((d / "apriltag_data.json").read_text())["grid"]
+    M = np.array(grid[0], float).reshape(4, 4) @ np.linalg.inv(np.array(grid[20], float).reshape(4, 4))
+    geom, rep = estimate_geometry(read_gray(d / "color_image_0000.png"), read_gray(d / "color_image_0020.png"),
+                                  camera=load_camera(d / "camera.xml"))
+    assert rep["model"] == "essential"
+    R = np.linalg.inv(geom.K) @ geom.G_0_from_1 @ geom.K
+    assert rotation_angle_deg(R.T @ M[:3, :3]) < 2.0
