@@ -242,7 +242,7 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
     import cv2
 
     from .errors import UsageError
-    from .estimation.calibration import Calibration, calibrate, prior_camera
+    from .estimation.calibration import Calibration, calibrate, coarse_guess, prior_camera
     from .estimation.camera import coarse_camera
     from .estimation.correspondences import find_correspondences, find_tracks
     from .estimation.features import RATIO
@@ -340,6 +340,15 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
         opts.setdefault("image_size", size)
     model = two_view_model(p0u[c], p1u[c], cal, route, homography_solution=homography_solution, ransac_px=thr,
                            exact=corr.exact, static=static, **opts)
+    if cal.method == "self-calibrated" and model.model == "homography":
+        # a plane's homography does not determine the focal: pycolmap's shared-focal solver does not always flag
+        # the plane (few matches), and its focal then bends G (ViSP chessboard, SIFT: 257 px for 608, 8.7 deg off)
+        cal = coarse_guess(size, pp, f"the scene is planar (the homography model was chosen): the self-calibrated "
+                                     f"focal {cal.camera.fx:.0f} px is not determined by a plane")
+        cam = cal.camera
+        warnings += list(cal.warnings)
+        model = two_view_model(p0u[c], p1u[c], cal, route, homography_solution=homography_solution, ransac_px=thr,
+                               exact=corr.exact, static=static, **opts)
 
     # 5 verification (refit: the same route on a subset, for the rotation's stability; the K-free routes have no
     # R to compare, their own checks stand for it: the probe's G uncertainty, the far homography's evidence)

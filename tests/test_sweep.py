@@ -68,3 +68,37 @@ def test_rbt_short_baseline_is_not_decomposed_as_a_plane(shared_data):
     assert rep["model"] == "essential"
     R = np.linalg.inv(geom.K) @ geom.G_0_from_1 @ geom.K
     assert rotation_angle_deg(R.T @ M[:3, :3]) < 2.0
+
+
+def test_self_calibrated_focal_is_not_used_for_a_plane(monkeypatch):
+    """A plane's homography does not determine the focal; pycolmap does not always flag the plane (few matches)
+    and returns a focal anyway.  Before: that focal was used ('self-calibrated', no warning).  Now: the coarse
+    guess with its warning, the same as when pycolmap flags the plane.  Simulated here by a solver that always
+    returns a (wrong) focal on a rendered planar scene."""
+    from ibvsplan.estimation import calibration
+    from ibvsplan.pipeline import estimate_geometry
+    from ibvsplan.synthetic_images import render_pair
+
+    monkeypatch.setattr(calibration, "self_calibrate_focal",
+                        lambda *a, **k: calibration.FocalEstimate(300.0, "ok", "UNCALIBRATED", 100))
+    p = render_pair("planar", "general")
+    geom, rep = estimate_geometry(p.img0, p.img1, points=8)
+    assert rep["model"] == "homography"
+    assert rep["method"] == "coarse-guess" and rep["focal_source"] == "coarse-guess"
+    assert geom.K[0, 0] == pytest.approx(calibration.COARSE_FOCAL_FACTOR * max(p.image_size))
+    assert any("not determined by a plane" in w and "coarse guess" in w for w in rep["warnings"])
+
+
+def test_visp_chessboard_sift_without_calibration_does_not_self_calibrate_on_the_plane(shared_data):
+    """ViSP franka eye-in-hand 2 -> 3, SIFT, no --camera: 34 matches on the board, pycolmap gave f = 257 px (true
+    608) and the plan was 8.7 deg off with no calibration warning.  Now the coarse guess, and its warning."""
+    from ibvsplan.io.images import read_gray
+    from ibvsplan.pipeline import estimate_geometry
+
+    d = shared_data / "visp_franka_eye_in_hand"
+    if not d.is_dir():
+        pytest.skip("visp_franka_eye_in_hand absent")
+    geom, rep = estimate_geometry(read_gray(d / "franka_image-2.png"), read_gray(d / "franka_image-3.png"))
+    assert rep["model"] == "homography"
+    assert rep["method"] == "coarse-guess"
+    assert any("coarse guess" in w for w in rep["warnings"])

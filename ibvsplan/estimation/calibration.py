@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["FocalEstimate", "self_calibrate_focal", "F_BOUNDS", "COARSE_FOCAL_FACTOR", "Calibration", "calibrate",
-           "check_focal_against_G",
+           "check_focal_against_G", "coarse_guess",
            "prior_camera", "FOCAL_CHECK_TOL", "CALIBRATION_METHODS"]
 
 #: Plausible focal lengths, as multiples of max(W, H) (FOV about 19 .. 118 deg across the long side).
@@ -253,9 +253,17 @@ def calibrate(p0_px: np.ndarray, p1_px: np.ndarray, prior, image_size: tuple[int
     if est.f_px is not None:
         return Calibration(coarse_camera(image_size, est.f_px, principal_point, source="self-calibration"),
                            "self-calibrated", True, est.reason)
+    return coarse_guess(image_size, principal_point, est.reason)
+
+
+def coarse_guess(image_size: tuple[int, int], principal_point, reason: str) -> Calibration:
+    """The fallback calibration f = ``COARSE_FOCAL_FACTOR`` max(W, H) after a failed self-calibration (``reason``),
+    with its warning."""
+    from .camera import coarse_camera
+
     cam = coarse_camera(image_size, COARSE_FOCAL_FACTOR * max(image_size), principal_point, source="coarse-guess")
-    return Calibration(cam, "coarse-guess", False, est.reason, {}, (
-        f"focal self-calibration failed ({est.reason}); using a coarse guess f = {cam.fx:.0f} px = "
+    return Calibration(cam, "coarse-guess", False, reason, {}, (
+        f"focal self-calibration failed ({reason}); using a coarse guess f = {cam.fx:.0f} px = "
         f"{COARSE_FOCAL_FACTOR} x max(W, H): G is exact only up to this guess, give --camera FILE or --focal PX "
         "for accuracy",))
 
