@@ -21,7 +21,7 @@ def estimation_options(f):
     opts = [
         click.option("--camera", type=click.Path(dir_okay=False), default=None, metavar="FILE",
                      help="Calibration: ROS camera_info YAML, OpenCV FileStorage YAML/XML (camera_matrix, "
-                          "distortion_coefficients) or ViSP camera.xml.  Default: a bag's CameraInfo, else "
+                          "distortion_coefficients) or ViSP camera.xml / cam.json.  Default: a bag's CameraInfo, else "
                           "self-calibrate the focal length from the two views (coarse guess if that fails)."),
         click.option("--focal", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="PX",
                      help="Focal length in pixels (overrides the calibration's fx, fy)."),

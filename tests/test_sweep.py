@@ -102,3 +102,41 @@ def test_visp_chessboard_sift_without_calibration_does_not_self_calibrate_on_the
     assert rep["model"] == "homography"
     assert rep["method"] == "coarse-guess"
     assert any("coarse guess" in w for w in rep["warnings"])
+
+
+def test_visp_json_camera_is_read(tmp_path, shared_data):
+    """The ViSP RGB-D set ships its intrinsics as cam.json (vpCameraParameters JSON) beside camera.xml.  Before:
+    '--camera cam.json' was refused (exit 3, 'no camera_matrix').  Now: the same K and size as camera.xml."""
+    from ibvsplan.io.camera_file import load_camera
+
+    d = shared_data / "visp_rbt_sequence"
+    if not (d / "cam.json").exists():
+        pytest.skip("visp_rbt_sequence/cam.json absent")
+    a, b = load_camera(d / "cam.json"), load_camera(d / "camera.xml")
+    np.testing.assert_array_equal(a.K, b.K)
+    assert a.image_size == b.image_size == (640, 480) and not a.has_distortion
+
+
+def test_visp_json_camera_models(tmp_path):
+    from ibvsplan.errors import InputError
+    from ibvsplan.io.camera_file import load_camera
+
+    p = tmp_path / "cam.json"
+    p.write_text(json.dumps({"model": "perspectiveProjWithDistortion", "px": 600.0, "py": 601.0, "u0": 320.0,
+                             "v0": 240.0, "kud": -0.1, "kdu": 0.1}))
+    cam = load_camera(p)
+    np.testing.assert_array_equal(cam.K, [[600, 0, 320], [0, 601, 240], [0, 0, 1]])
+    assert cam.has_distortion and cam.image_size is None
+    p.write_text(json.dumps({"model": "perspectiveProjWithoutDistortion", "px": 600, "py": 600, "u0": 320, "v0": 240,
+                             "kud": -0.1}))
+    assert not load_camera(p).has_distortion  # kud belongs to the distortion model only
+    p.write_text(json.dumps({"model": "kannalaBrandtDistortion", "px": 600, "py": 600, "u0": 320, "v0": 240}))
+    with pytest.raises(InputError, match="fisheye"):
+        load_camera(p)
+    p.write_text(json.dumps({"px": "abc", "py": 600, "u0": 320, "v0": 240}))
+    with pytest.raises(InputError, match="not a number"):
+        load_camera(p)
+    p.write_text(json.dumps({"fx": 600}))
+    with pytest.raises(InputError) as e:
+        load_camera(p)
+    assert "ViSP" in e.value.hint

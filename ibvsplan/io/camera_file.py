@@ -12,6 +12,8 @@ Formats (detected from the content):
 * ViSP ``camera.xml`` (vpXmlParserCamera): ``px, py, u0, v0`` and ``kud`` (undistorted -> distorted
   radial coefficient, i.e. OpenCV k1: ViSP's u = u0 + px x (1 + kud r^2)) of the first ``<model>``,
   preferring ``perspectiveProjWithDistortion``; ``image_width``/``image_height`` of its ``<camera>``.
+* ViSP vpCameraParameters as JSON (or YAML): ``px, py, u0, v0``, ``model`` (``kud`` with a
+  ``...WithDistortion`` model), optional ``w, h`` (the RBT tracker's ``cam.json``).
 * ViSP model-based tracker configuration (vpMbtXmlGenericParser, ``<conf><camera><u0/><v0/><px/><py/>``):
   a pinhole camera (the tracker reads no distortion there), no image size.
 
@@ -49,9 +51,12 @@ def _from_mapping(d: dict, where: str):
 
     keys = {k.lower(): k for k in d}
     kname = next((keys[k] for k in ("camera_matrix", "cameramatrix", "k", "intrinsics") if k in keys), None)
+    if kname is None and all(k in keys for k in ("px", "py", "u0", "v0")):
+        return _visp_mapping(d, keys, where)
     if kname is None:
         raise InputError("calibration file has no camera_matrix", where=where,
-                         hint="expected a ROS camera_info YAML (camera_matrix, distortion_coefficients) or an OpenCV FileStorage with camera_matrix")
+                         hint="expected a ROS camera_info YAML (camera_matrix, distortion_coefficients), an OpenCV "
+                              "FileStorage with camera_matrix, or a ViSP camera (camera.xml, or JSON with px, py, u0, v0)")
     K = _mat(d[kname], where, "camera_matrix").reshape(-1)
     if K.size != 9:
         raise InputError(f"camera_matrix has {K.size} values, expected 9", where=where)
@@ -67,6 +72,41 @@ def _from_mapping(d: dict, where: str):
     h = d.get(keys.get("image_height", keys.get("height", "")), None)
     size = (int(w), int(h)) if w and h else None
     return CameraModel(K=K.reshape(3, 3), dist=dist, image_size=size, source=f"file:{where}")
+
+
+def _visp_mapping(d: dict, keys: dict, where: str):
+    """ViSP vpCameraParameters as JSON/YAML (e.g. the RBT tracker's cam.json): ``px, py, u0, v0``, ``model``
+    (``...WithDistortion``: ``kud`` = OpenCV k1, as in camera.xml; Kannala-Brandt: not supported), optional
+    image size ``w, h`` (or ``width, height``, ``image_width, image_height``)."""
+    from ..estimation.camera import CameraModel
+
+    def num(name):
+        v = d[keys[name]]
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise InputError(f"ViSP camera {name} is not a number: {v!r}", where=where) from None
+        if not np.isfinite(x):
+            raise InputError(f"ViSP camera {name} is not finite: {v!r}", where=where)
+        return x
+
+    model = str(d.get(keys.get("model", ""), "") or "")
+    if "kannala" in model.lower():
+        raise InputError(f"ViSP camera model {model!r} (fisheye) is not supported", where=where,
+                         hint="rectify the images first, or give a perspective calibration")
+    px, py, u0, v0 = num("px"), num("py"), num("u0"), num("v0")
+    kud = num("kud") if ("withdistortion" in model.lower().replace("_", "") and "kud" in keys) else 0.0
+    size = None
+    for wk, hk in (("w", "h"), ("width", "height"), ("image_width", "image_height")):
+        if wk in keys and hk in keys:
+            try:
+                w, h = int(d[keys[wk]]), int(d[keys[hk]])
+            except (TypeError, ValueError):
+                break
+            size = (w, h) if w > 0 and h > 0 else None
+            break
+    K = np.array([[px, 0, u0], [0, py, v0], [0, 0, 1.0]])
+    return CameraModel(K=K, dist=[kud, 0, 0, 0, 0] if kud else None, image_size=size, source=f"file:{where}")
 
 
 def _opencv_filestorage(path: Path):
