@@ -103,7 +103,7 @@ def render(plan_path, output, image_path, geometry_path, size_text, margin, zeta
 
         if not Path(plan_path).is_file():
             raise InputError("plan file not found", where=plan_path, hint="check the path")
-        fmt = plan_format(plan_path)
+        fmt = plan_format(plan_path, role="input")
         out = output if output is not None or animate is not None else str(Path(plan_path).with_suffix(".png"))
         if out is not None and out != "-" and Path(out).suffix.lower() != ".png":
             raise InputError(f"output {out!r} must end in .png", hint="e.g. -o plan.png")

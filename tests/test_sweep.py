@@ -140,3 +140,37 @@ def test_visp_json_camera_models(tmp_path):
     with pytest.raises(InputError) as e:
         load_camera(p)
     assert "ViSP" in e.value.hint
+
+
+def test_select_point_error_lists_the_planned_ids():
+    """estimate keeps a subset of the detections, so the ids of a plan are not 0..m-1 (a chessboard plan keeps
+    e.g. c2, c6, ...): before, a wrong --select-point said only 'neither a point index nor a point id'."""
+    import dataclasses
+
+    from ibvsplan.core.planner import plan
+    from ibvsplan.errors import GeometryError
+    from ibvsplan.synthetic import paper_replica
+
+    geom = paper_replica().geometry()
+    geom = dataclasses.replace(geom, ids=tuple(f"c{3 * i}" for i in range(geom.m)))
+    for bad in ("c22", 99):
+        with pytest.raises(GeometryError) as e:
+            plan(geom, "b", samples=11, select_point=bad)
+        assert e.value.hint is not None and "c0, c3, c6" in e.value.hint and f"0..{geom.m - 1}" in e.value.hint
+    assert plan(geom, "b", samples=11, select_point="c3").T == 11
+
+
+def test_render_of_a_non_plan_says_what_to_give(tmp_path):
+    """Before: `render image.png` answered 'name the output *.csv, *.yaml or -', about an *input*."""
+    import subprocess
+    import sys
+
+    img = tmp_path / "goal.png"
+    img.write_bytes(b"\x89PNG\r\n\x1a\n")
+    r = subprocess.run([sys.executable, "-m", "ibvsplan.cli.main", "render", str(img)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 3
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: render[") and "written by `ibvsplan plan`" in lines[0]
+    assert "name the output" not in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["goal.png"]

@@ -199,12 +199,16 @@ def _resolve_point(select_point: "int | str | None", geometry: Geometry) -> int 
     ids = geometry.point_ids
     if isinstance(select_point, str) and geometry.ids is not None and select_point in ids:
         return ids.index(select_point)
+    # the ids a user can pick from (estimate keeps a subset of the detections: their ids are not 0..m-1)
+    shown = ", ".join(ids[:12]) + (", ..." if len(ids) > 12 else "")
+    hint = f"give a point index 0..{geometry.m - 1} or one of the planned ids: {shown}"
     try:
         i = int(select_point)
     except (TypeError, ValueError):
-        raise GeometryError(f"select point {select_point!r} is neither a point index nor a point id") from None
+        raise GeometryError(f"select point {select_point!r} is neither a point index nor a point id", hint=hint) from None
     if not 0 <= i < geometry.m:
-        raise GeometryError(f"select point {i} is out of range (the geometry has {geometry.m} points, 0..{geometry.m - 1})")
+        raise GeometryError(f"select point {i} is out of range (the geometry has {geometry.m} points, 0..{geometry.m - 1})",
+                            hint=hint)
     return i
 
 

@@ -42,8 +42,9 @@ FORMAT_VERSION = 1
 PLAN_FILE_MAX_BYTES = 2_000_000_000
 
 
-def plan_format(path: "str | os.PathLike[str]") -> str:
-    """``csv`` or ``yaml`` from the file name (``-`` = csv); InputError for anything else."""
+def plan_format(path: "str | os.PathLike[str]", role: str = "output") -> str:
+    """``csv`` or ``yaml`` from the file name (``-`` = csv); InputError for anything else, whose hint suits the
+    ``role`` of the file: ``output`` (a plan to write) or ``input`` (a plan to read)."""
     s = str(path)
     if is_stdio(s):
         return "csv"
@@ -52,6 +53,9 @@ def plan_format(path: "str | os.PathLike[str]") -> str:
         return "csv"
     if suffix in (".yaml", ".yml"):
         return "yaml"
+    if role == "input":
+        raise InputError(f"unknown plan format {suffix or '(no suffix)'!r}", where=s,
+                         hint="give a plan written by `ibvsplan plan` (*.csv or *.yaml)")
     raise InputError(f"unknown plan format {suffix or '(no suffix)'!r}", where=s, hint="name the output *.csv, *.yaml or - (CSV on stdout)")
 
 
@@ -411,7 +415,7 @@ def read_plan(path: "str | os.PathLike[str]") -> Plan:
     from .yamlio import max_file_bytes, parse_yaml, read_text_file
 
     s = str(path)
-    fmt = plan_format(s) if not is_stdio(s) else "yaml"
+    fmt = plan_format(s, role="input") if not is_stdio(s) else "yaml"
     if fmt == "csv":
         return _plan_from_csv(s)
     text = read_text_file(s, "plan file", cap=max(max_file_bytes(), PLAN_FILE_MAX_BYTES))
