@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from ._bag_options import bag_options
@@ -49,6 +51,11 @@ def estimate(inputs, output, **opts):
         if len(inputs) not in (1, 2):
             raise click.UsageError(f"give INITIAL GOAL (two images) or one bag, got {len(inputs)} inputs")
         check_geometry_path(output)  # before any work
+        parent = Path(output).parent
+        if output != "-" and not (parent if str(parent) else Path(".")).is_dir():
+            from ibvsplan.errors import InputError
+
+            raise InputError(f"output directory {str(parent)!r} does not exist", where=output, hint="create it first")
         check_output_not_input(output, *inputs, opts.get("camera"), opts.get("matches"), *(opts.get("mask") or ()),
                                opts.get("probe"), opts.get("infinity_mask"))
         geom, report = geometry_from_inputs(list(inputs), **opts)

@@ -167,11 +167,14 @@ def _check_outputs(output: str, camera_path: str | None, write_bag: str | None) 
 
     from ibvsplan.errors import InputError
 
-    for what, path in (("--camera-path", camera_path), ("--write-bag", write_bag)):
-        if not path:
+    for what, path in (("-o", output), ("--camera-path", camera_path), ("--write-bag", write_bag)):
+        if not path or path == "-":
             continue
         parent = Path(path).parent
         if not (parent if str(parent) else Path(".")).is_dir():
-            raise InputError(f"{what}: output directory {str(parent)!r} does not exist", where=path, hint="create it first")
+            prefix = "" if what == "-o" else f"{what}: "  # -o: the wording of the writer's own check
+            raise InputError(f"{prefix}output directory {str(parent)!r} does not exist", where=path, hint="create it first")
+        if what == "-o":
+            continue
         if path in (output,) or (camera_path and write_bag and camera_path == write_bag):
             raise InputError(f"{what} names the same file as another output", where=path, hint="give each output its own name")

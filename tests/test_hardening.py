@@ -700,7 +700,7 @@ def test_permission_denied_bag_is_an_input_error(kit):
         shutil.copy(next(src.glob("*.db3")), d / "x.db3")
         os.chmod(d / "x.db3", 0)
         cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-m", "ibvsplan",
-               "plan", "x.db3", "-o", "/dev/null/never.csv"]
+               "plan", "x.db3", "-o", "never.csv"]  # d is not writable by nobody
         r = subprocess.run(cmd, cwd=d, capture_output=True, text=True, timeout=120)
         assert r.returncode == 3, r.stderr
         assert r.stderr.splitlines() == ["error: plan[x.db3]: cannot read bag (Permission denied) [x.db3]; check the file's permissions"]

@@ -174,3 +174,26 @@ def test_render_of_a_non_plan_says_what_to_give(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("error: render[") and "written by `ibvsplan plan`" in lines[0]
     assert "name the output" not in lines[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["goal.png"]
+
+
+@pytest.mark.parametrize("command", ["plan", "estimate"])
+def test_missing_output_folder_is_refused_before_the_estimation(tmp_path, monkeypatch, command):
+    """Before: `plan a.png b.png -o nodir/p.yaml` ran the whole estimation (seconds on big images) and only then
+    said that nodir does not exist."""
+    from click.testing import CliRunner
+
+    import ibvsplan.pipeline
+    from ibvsplan.cli.main import cli
+
+    def must_not_run(*a, **k):
+        raise AssertionError("the estimation ran")
+
+    monkeypatch.setattr(ibvsplan.pipeline, "geometry_from_inputs", must_not_run)
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    a.write_bytes(b"x")
+    b.write_bytes(b"x")
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(cli, [command, str(a), str(b), "-o", "nodir/p.yaml"])
+    assert r.exit_code == 3, r.output
+    assert "output directory 'nodir' does not exist" in r.output and "the estimation ran" not in r.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png"]
