@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import click
 
-from ._common import check_with, info, run, warn
+from ._common import check_with, info, input_label, run, warn
 
 ALGORITHM_NAMES = ("a", "b", "c", "cmin")
 
@@ -77,6 +77,9 @@ def simulate(geometry_path, algorithms, zeta_error, depth_noise, noise_px, gain,
       ibvsplan simulate --geometry geometry.yaml --out sim_out
     """
 
+    # every stderr line names the input, as plan/estimate/render do: simulate[geometry.yaml] or simulate[replica]
+    label = input_label("simulate", [geometry_path if geometry_path is not None else "replica"])
+
     def work():
         from ibvsplan.sim import ControllerConfig, world_from_geometry, world_from_scene
         from ibvsplan.sim.experiment import format_table, run_experiment
@@ -108,16 +111,16 @@ def simulate(geometry_path, algorithms, zeta_error, depth_noise, noise_px, gain,
             what = f"paper replica ({sc.distance_m * 100:.1f} cm, {sc.rotation_deg:.1f} deg)"
         exp = run_experiment(world, algorithms, cfg, geometry=geom, depth_noise=depth_noise,
                              margin=world.margins, samples=samples, fig8=fig8, with_baseline=with_baseline)
-        info(f"simulate: {what}, margins {world.margins.as_tuple()} px, gain {gain:g}/s, dt {dt:g} s, "
+        info(f"{label}: {what}, margins {world.margins.as_tuple()} px, gain {gain:g}/s, dt {dt:g} s, "
              f"zeta error {zeta_error:+.0%}, depth noise {depth_noise:g}, pixel noise {noise_px:g} px, seed {seed}")
         for w in exp.warnings:
-            warn(w)
+            warn(w, label)
         if out_dir is not None:
             files = write_outputs(exp, out_dir, edges)
-            info(f"simulate: wrote {len(files)} files to {out_dir}")
+            info(f"{label}: wrote {len(files)} files to {out_dir}")
         click.echo(format_table(exp))
 
-    run(work)
+    run(work, label)
 
 
 def write_outputs(exp, out_dir: str, edges=()) -> list[str]:  # noqa: ANN001 - Experiment

@@ -197,3 +197,19 @@ def test_missing_output_folder_is_refused_before_the_estimation(tmp_path, monkey
     assert r.exit_code == 3, r.output
     assert "output directory 'nodir' does not exist" in r.output and "the estimation ran" not in r.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png"]
+
+
+def test_simulate_labels_every_stderr_line(tmp_path):
+    """Before: 'simulate: ...', 'warning: a: ...', 'error: ...' (no input named), unlike plan/estimate/render."""
+    from click.testing import CliRunner
+
+    from ibvsplan.cli.main import cli
+
+    r = CliRunner().invoke(cli, ["simulate", "-a", "a", "--no-fig8", "--no-baseline", "-n", "11"])
+    assert r.exit_code == 0, r.output
+    err = [ln for ln in r.stderr.splitlines() if ln]
+    assert err and all(ln.startswith(("simulate[replica]: ", "warning: simulate[replica]: ")) for ln in err), err
+    r = CliRunner().invoke(cli, ["simulate", "--geometry", str(tmp_path / "none.yaml")])
+    assert r.exit_code == 3
+    assert r.stderr.strip().splitlines() == [f"error: simulate[{tmp_path / 'none.yaml'}]: geometry file not found "
+                                             f"[{tmp_path / 'none.yaml'}]; check the path"]
