@@ -3,35 +3,92 @@
 pycolmap installs glog's failure-signal handler when it is imported, which turns a plain
 SIGTERM into a multi-line "*** Aborted at ... stack trace" dump.  The CLI installs its own
 handler instead, and :func:`reassert` puts it back after pycolmap has been imported.
+
+Our handlers raise in the main thread at whatever bytecode it is running.  Two places must not be
+interrupted like that (:func:`held`): the short clean-up that reports a cancelled batch (its summary
+and the killing of its workers), and pycolmap's import (pybind11 turns any exception raised inside it
+into ImportError, and pycolmap then stays unimportable for the rest of the process).  A signal that a
+library swallowed anyway (turned into its own error) is raised again by :func:`reraise_swallowed`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
-from typing import Callable
+from typing import Callable, Iterator
 
-__all__ = ["Terminated", "install", "reassert", "quiet_exit_on_sigterm", "import_pycolmap", "received"]
+__all__ = ["Terminated", "install", "reassert", "quiet_exit_on_sigterm", "import_pycolmap", "received", "held",
+           "reraise_swallowed"]
 
 _handler: "Callable | None" = None
 _received: "int | None" = None  # the last SIGINT/SIGTERM delivered to the CLI process (see received())
+_count = 0  # SIGINT/SIGTERM delivered to our handlers so far (reraise_swallowed() compares it)
+_held: "list[int] | None" = None  # inside held(): the signals delivered, raised when the block ends
 
 
 class Terminated(BaseException):
     """Raised in the main thread on SIGTERM (a BaseException: ``except Exception`` must not swallow it)."""
 
 
+def _raise_for(signum: int) -> None:
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
 def _raise_terminated(signum, frame):  # noqa: ANN001
-    global _received
-    _received = signum
+    global _received, _count
+    _received, _count = signum, _count + 1
+    if _held is not None:
+        _held.append(signum)
+        return
     raise Terminated()
 
 
 def _raise_interrupt(signum, frame):  # noqa: ANN001
-    global _received
-    _received = signum
+    global _received, _count
+    _received, _count = signum, _count + 1
+    if _held is not None:
+        _held.append(signum)
+        return
     raise KeyboardInterrupt()
+
+
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """SIGTERM and Ctrl-C raise nothing inside the block; the last one delivered is raised when it ends.
+
+    For short clean-up that must run to its end (a cancelled batch's summary, killing its workers) and
+    for an import that an exception would break (pycolmap's).  Keep the block short and free of waits
+    that may not end: a held SIGTERM cannot stop it.  Nested blocks are one block; outside the main
+    thread (where handlers never run) it does nothing.
+    """
+    global _held
+    if _held is not None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _held = []
+    try:
+        yield
+    finally:
+        pending, _held = _held, None
+        if pending:  # also when the block raised: the signal is what ends the program
+            _raise_for(pending[-1])
+
+
+@contextlib.contextmanager
+def reraise_swallowed() -> Iterator[None]:
+    """Raise at the end of the block the SIGTERM / Ctrl-C delivered inside it that did not come out of it.
+
+    A library may turn the exception our handler raised into its own error (pybind11 modules' import:
+    ImportError "initialization failed", pycolmap's "Cannot import the C++ backend"; Python 3.11 wraps an
+    exception raised in ``__set_name__`` in RuntimeError), which a batch's ``except Exception`` then
+    reports as a failed bag while the batch goes on: this keeps the cancellation.
+    """
+    before = _count
+    yield
+    if _count != before and _received is not None and _held is None:
+        _raise_for(_received)
 
 
 def received() -> "int | None":
@@ -74,19 +131,24 @@ def reassert() -> None:
 
 
 def import_pycolmap():
-    """``import pycolmap`` with SIGTERM held back until our handler is back in place.
+    """``import pycolmap`` with SIGTERM and Ctrl-C held back until it is imported and our handler is back.
 
     pycolmap's import installs glog's handler; a SIGTERM arriving between that and
     :func:`reassert` would print glog's stack dump.  Blocking the signal over the import (main
-    thread only) closes that window: a pending SIGTERM is delivered to our handler afterwards.
+    thread only) keeps the kernel from handing it to the main thread.  Another thread of the process
+    (OpenBLAS's, OpenCV's) may still take it: before glog's handler is installed, ours then runs in the
+    main thread inside the import, so it is also held (:func:`held`); raised inside, pybind11 would turn
+    it into ImportError and pycolmap ("Cannot import the C++ backend") would stay broken.  A pending
+    signal is raised once pycolmap is imported.
     """
     main = threading.current_thread() is threading.main_thread() and _handler is not None
-    if main:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
-    try:
-        import pycolmap
-    finally:
+    with held():
         if main:
-            reassert()
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+        try:
+            import pycolmap
+        finally:
+            if main:
+                reassert()
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     return pycolmap

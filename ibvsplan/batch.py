@@ -333,6 +333,15 @@ def _run_task(task: tuple) -> dict[str, Any]:
     return row
 
 
+def _run_task_here(task: tuple) -> dict[str, Any]:
+    """:func:`_run_task` in the calling process: a SIGTERM / Ctrl-C that a library swallowed on its way
+    (turned into its own error, which :func:`_run_task` would report as the bag's failure) cancels the batch."""
+    from ._signals import reraise_swallowed
+
+    with reraise_swallowed():
+        return _run_task(task)
+
+
 def _run_task_in_worker(task: tuple) -> dict[str, Any]:
     """:func:`_run_task` in a pool worker, first telling the parent which process runs the bag (so that a
     worker killed by the OOM killer is blamed on its own bag, not on the others in flight)."""
@@ -477,6 +486,8 @@ def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]]
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
+    from ._signals import held
+
     ctx = _TrackedContext(mp.get_context("spawn"))
     started = mp.get_context("spawn").SimpleQueue()
     n_workers = min(jobs, len(tasks)) - 1
@@ -579,7 +590,7 @@ def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]]
                     break
                 inflight[f] = t
             if pending and not suspects:
-                record(_run_task(pending.popleft()))  # the caller works too
+                record(_run_task_here(pending.popleft()))  # the caller works too
                 continue
             if not inflight and not pending and not suspects:
                 break
@@ -590,10 +601,11 @@ def _run_parallel(tasks: list[tuple], jobs: int, take: Callable[[dict[str, Any]]
     finally:
         restore()
         if cancelled:
-            for proc in ctx.processes:  # our own Process objects (public API): no private pool attributes
-                with contextlib.suppress(Exception):
-                    proc.kill()
-            pool.shutdown(wait=False, cancel_futures=True)
+            with held():  # a second SIGTERM / Ctrl-C must not leave workers running (none of this waits)
+                for proc in ctx.processes:  # our own Process objects (public API): no private pool attributes
+                    with contextlib.suppress(Exception):
+                        proc.kill()
+                pool.shutdown(wait=False, cancel_futures=True)
         else:
             pool.shutdown(wait=True)  # workers exit normally (SIGTERM makes pycolmap's glog print a stack trace)
         with contextlib.suppress(Exception):
@@ -614,6 +626,13 @@ def _limit_threads_here() -> Callable[[], None]:
 
 # ---------------------------------------------------------------------------------------------
 # driver
+
+
+def _import_summary_readers() -> None:
+    """Import what :func:`plan_metrics` imports on its first call (see its use in :func:`run_batch`)."""
+    import yaml  # noqa: F401 - imported by ibvsplan.io.yamlio's functions when first called
+
+    from .io import plan_file, yamlio  # noqa: F401
 
 
 def _kept_note(bag: str, outs: Sequence[Path], fingerprint: str, custom_worker: bool) -> str:
@@ -686,7 +705,10 @@ def run_batch(
 
     def with_metrics(row: dict[str, Any], b: str) -> dict[str, Any]:
         """Fill empty metrics from the bag's YAML plan, else from the previous summary's ok/skipped row."""
-        have = plan_metrics(outputs_for(b, out, write_bag)[1])
+        try:
+            have = plan_metrics(outputs_for(b, out, write_bag)[1])
+        except Exception:  # noqa: BLE001 - metrics are best effort: a row (and the summary) is not
+            have = {}
         old = previous.get(b)
         if old and old.get("status") in ("ok", "skipped"):
             have = {**{c: old.get(c, "") for c in _METRICS}, **have}
@@ -722,14 +744,20 @@ def run_batch(
             on_result(row)
         return row["status"] != "error" or keep_going
 
-    from ._signals import Terminated
+    from ._signals import Terminated, held
     from .io.atomic import write_text_atomic
 
+    # What the summary below needs, imported now.  A SIGTERM that lands while the calling process's own
+    # bag imports a library leaves that library half-imported (PyYAML: its submodules stay registered,
+    # the package is gone), and importing it again then fails ("partially initialized module 'yaml' has
+    # no attribute 'error'"): in the `finally` below, that error would replace Terminated and no summary
+    # would be written.
+    _import_summary_readers()
     why_not_run = "not run: the batch stopped after a failure (use --keep-going)"
     try:
         if jobs <= 1 or len(tasks) <= 1:
             for t in tasks:
-                if not _take(_run_task(t)):
+                if not _take(_run_task_here(t)):
                     break
         else:
             _run_parallel(tasks, jobs, _take, threads_per_job)
@@ -738,18 +766,19 @@ def run_batch(
         why_not_run = "not run: the batch was cancelled"
         raise
     finally:
-        for b in todo:
-            if b in done:
-                continue
-            if why_not_run.endswith("cancelled") and current(b):
-                # finished writing while the batch was being cancelled: its outputs are complete
-                rows.append(with_metrics({"bag": b, "status": "ok", "outputs": "new",
-                                          "error": "completed during cancellation"}, b))
-            else:
-                note = _kept_note(b, outputs_for(b, out, write_bag), fingerprint, custom_worker)
-                rows.append({"bag": b, "status": "cancelled", "outputs": "stale" if note else "none",
-                             "error": why_not_run + (f"; {note}" if note else "")})
-        write_text_atomic(summary_path, format_summary(rows))
+        with held():  # a second SIGTERM / Ctrl-C waits until the summary is written (then it is raised)
+            for b in todo:
+                if b in done:
+                    continue
+                if why_not_run.endswith("cancelled") and current(b):
+                    # finished writing while the batch was being cancelled: its outputs are complete
+                    rows.append(with_metrics({"bag": b, "status": "ok", "outputs": "new",
+                                              "error": "completed during cancellation"}, b))
+                else:
+                    note = _kept_note(b, outputs_for(b, out, write_bag), fingerprint, custom_worker)
+                    rows.append({"bag": b, "status": "cancelled", "outputs": "stale" if note else "none",
+                                 "error": why_not_run + (f"; {note}" if note else "")})
+            write_text_atomic(summary_path, format_summary(rows))
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
     return BatchResult(rows=sorted(rows, key=lambda r: r["bag"]), summary_path=summary_path, counts=counts,
                        warnings=warnings)

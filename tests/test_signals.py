@@ -1,0 +1,186 @@
+"""SIGTERM / Ctrl-C in the CLI process (ibvsplan._signals, ibvsplan.batch): a cancelled batch always writes
+its summary, a signal is never raised inside pycolmap's import, and one that a library swallowed still
+cancels the batch.
+
+Each case runs in a child process with the CLI's handlers installed (not pytest's), and delivers the
+signal at a chosen point of the code (no timing): what a scheduler's SIGTERM does when it lands there.
+"""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+
+# a child's prelude: three (empty) bags and a worker writing complete outputs with known metrics
+PRELUDE = """
+import os, signal, sys, time
+from pathlib import Path
+from ibvsplan import _signals, batch
+from ibvsplan.batch import outputs_for, run_batch
+
+_signals.install()
+src = Path("bags")
+src.mkdir()
+for n in "abc":
+    (src / f"{n}.bag").write_bytes(b"")
+
+def write_outputs(bag, out_dir):
+    csv_path, yaml_path = outputs_for(bag, out_dir)
+    csv_path.write_text("tau,point,id,u,v,Z\\n0,0,0,1.0,2.0,1.0\\n")
+    yaml_path.write_text("format: ibvsplan-plan\\nvisible: true\\nmin_clearance_px: 3.5\\n"
+                         "endpoint_residual_px: 0.0\\ninfo:\\n  batch_inliers: 42\\n")
+    return {"inliers": 42, "visible": True, "min_clearance_px": 3.5, "endpoint_residual_px": 0.0}
+
+def sigterm_and_wait():
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(30)  # the handler raises Terminated at once (this sleep is interrupted)
+    print("the signal did not arrive")
+
+def main(**kw):
+    try:
+        res = run_batch([src], "out", **kw)
+        print("returned", res.counts)
+    except _signals.Terminated:
+        print("terminated")
+"""
+
+
+def run_child(code: str, tmp_path: Path) -> subprocess.CompletedProcess:
+    script = tmp_path / "child.py"
+    script.write_text(textwrap.dedent(PRELUDE) + textwrap.dedent(code))
+    return subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+
+
+def summary(tmp_path: Path) -> dict[str, dict[str, str]]:
+    path = tmp_path / "out" / "summary.csv"
+    assert path.is_file(), "no summary.csv"
+    with open(path, newline="") as f:
+        return {Path(r["bag"]).name: r for r in csv.DictReader(f)}
+
+
+def test_sigterm_inside_a_library_import_still_writes_the_summary(tmp_path):
+    """The flaky `batch --jobs 3` SIGTERM test, made deterministic.  The calling process runs bags too;
+    the SIGTERM lands while its bag imports PyYAML for the first time (half-way: yaml.error is registered,
+    the package is not), after another bag's outputs were complete.  The summary must report that bag ok
+    with its metrics, read back from its YAML plan, which imports PyYAML again: a half-imported library
+    must not cost the summary ("partially initialized module 'yaml' has no attribute 'error'")."""
+    r = run_child("""
+        import importlib.abc
+
+        armed, fired = [False], []
+
+        class SigtermInsideYamlImport(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                if armed[0] and name == "yaml.representer" and not fired:
+                    fired.append(name)
+                    os.kill(os.getpid(), signal.SIGTERM)
+                return None
+
+        sys.meta_path.insert(0, SigtermInsideYamlImport())
+
+        def worker(bag, out_dir, input_opts, plan_opts):
+            out = write_outputs(bag, out_dir)  # complete, but the row is never taken
+            armed[0] = True
+            import yaml  # noqa: F401 - the caller's first write of a YAML plan imports it
+            sigterm_and_wait()  # PyYAML was imported already (no import to land in): the signal comes here
+            return out
+
+        main(worker=worker)
+        """, tmp_path)
+    assert r.stdout.strip() == "terminated", (r.stdout, r.stderr)
+    rows = summary(tmp_path)
+    assert rows["a.bag"]["status"] == "ok" and rows["a.bag"]["outputs"] == "new", rows
+    assert rows["a.bag"]["error"] == "completed during cancellation"
+    assert (rows["a.bag"]["inliers"], rows["a.bag"]["visible"], rows["a.bag"]["min_clearance_px"]) == \
+        ("42", "true", "3.500000")
+    for n in ("b.bag", "c.bag"):
+        assert rows[n]["status"] == "cancelled" and rows[n]["outputs"] == "none", rows[n]
+        assert rows[n]["error"] == "not run: the batch was cancelled"
+    assert not [f for f in (tmp_path / "out").iterdir() if f.name.startswith(".")]
+
+
+def test_a_second_signal_while_the_summary_is_written_waits_for_it(tmp_path):
+    """Slurm's SIGTERM and then a Ctrl-C (or a second SIGTERM): the second one lands inside the summary's
+    writing; it is raised once the summary is on disk, not instead of it."""
+    r = run_child("""
+        format_summary = batch.format_summary
+
+        def second_signal_inside(rows):
+            os.kill(os.getpid(), signal.SIGINT)
+            text = format_summary(rows)  # (the handler runs at the first call in here)
+            print("written on")
+            return text
+
+        batch.format_summary = second_signal_inside
+
+        def worker(bag, out_dir, input_opts, plan_opts):
+            if bag.endswith("b.bag"):
+                sigterm_and_wait()
+            return write_outputs(bag, out_dir)
+
+        try:
+            main(worker=worker)
+        except KeyboardInterrupt:
+            print("interrupted after the summary")
+        """, tmp_path)
+    assert r.stdout.split("\n")[:2] == ["written on", "interrupted after the summary"], (r.stdout, r.stderr)
+    rows = summary(tmp_path)
+    assert [rows[n]["status"] for n in ("a.bag", "b.bag", "c.bag")] == ["ok", "cancelled", "cancelled"], rows
+
+
+def test_a_signal_that_a_library_swallowed_still_cancels_the_batch(tmp_path):
+    """pybind11 turns an exception raised inside a module's import into ImportError, pycolmap that into
+    RuntimeError ("Cannot import the C++ backend"): the batch's `except Exception` would report the bag
+    failed and go on.  The SIGTERM must still cancel the batch."""
+    r = run_child("""
+        def worker(bag, out_dir, input_opts, plan_opts):
+            if bag.endswith("a.bag"):
+                try:
+                    sigterm_and_wait()
+                except BaseException as exc:
+                    raise RuntimeError("Cannot import the C++ backend pycolmap._core") from exc
+            return write_outputs(bag, out_dir)
+
+        main(worker=worker)
+        """, tmp_path)
+    assert r.stdout.strip() == "terminated", (r.stdout, r.stderr)
+    rows = summary(tmp_path)
+    assert {n: rows[n]["status"] for n in rows} == {"a.bag": "cancelled", "b.bag": "cancelled", "c.bag": "cancelled"}
+    assert all(rows[n]["error"] == "not run: the batch was cancelled" for n in rows)
+
+
+def test_sigterm_during_pycolmaps_import_is_raised_after_it(tmp_path):
+    """A SIGTERM that another thread (OpenBLAS's) takes while the main thread imports pycolmap (SIGTERM
+    blocked there) runs our handler in the main thread inside the import: it must be held until pycolmap
+    is imported, which would otherwise stay broken for the process."""
+    pytest.importorskip("pycolmap")
+    r = run_child("""
+        import _thread, importlib.abc
+        import numpy  # noqa: F401 - OpenBLAS's thread exists, as in the real pipeline
+
+        fired = []
+
+        class SigtermBeforeCore(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                if name == "pycolmap._core" and not fired:
+                    fired.append(name)
+                    _thread.interrupt_main(signal.SIGTERM)  # as if delivered to another thread, now
+                return None
+
+        sys.meta_path.insert(0, SigtermBeforeCore())
+        try:
+            _signals.import_pycolmap()
+            print("not terminated")
+        except _signals.Terminated:
+            print("terminated")
+        import pycolmap
+        print("usable", callable(pycolmap.Camera))
+        """, tmp_path)
+    assert r.stdout.split("\n")[:2] == ["terminated", "usable True"], (r.stdout, r.stderr)
