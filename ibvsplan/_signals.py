@@ -1,8 +1,15 @@
 """SIGTERM handling for a tool that cluster schedulers (Slurm, Kubernetes) cancel.
 
 pycolmap installs glog's failure-signal handler when it is imported, which turns a plain
-SIGTERM into a multi-line "*** Aborted at ... stack trace" dump.  The CLI installs its own
-handler instead, and :func:`reassert` puts it back after pycolmap has been imported.
+SIGTERM into a multi-line "*** Aborted at ... stack trace" dump and kills the process on the spot
+(a batch's workers orphaned, no summary).  The kernel hands a process-directed SIGTERM to any thread
+that does not block it, and the libraries start threads of their own (OpenBLAS's, OpenCV's, a process
+pool's), so no handler of ours can be sure to run first.  The CLI therefore blocks SIGTERM before any
+library is loaded (:func:`install`: every thread started later inherits the mask) and one small thread
+takes it with ``sigwait`` and forwards it to the main thread as SIGUSR2, which glog does not handle;
+our SIGUSR2 handler does what a SIGTERM handler would.  Without the forwarder (not the main thread,
+no ``pthread_sigmask``) the SIGTERM handler is used directly, and :func:`reassert` puts it back after
+pycolmap has been imported.
 
 Our handlers raise in the main thread at whatever bytecode it is running.  Two places must not be
 interrupted like that (:func:`held`): the short clean-up that reports a cancelled batch (its summary
@@ -111,12 +118,59 @@ def _set(handler: Callable) -> None:
     reassert()
 
 
+_forwarder: "threading.Thread | None" = None
+_sent = 0  # SIGTERMs the forwarder took so far
+_acked = 0  # of those, the last one our handler ran for in the main thread
+
+
+def _forwarded(signum, frame):  # noqa: ANN001
+    global _acked
+    if _acked == _sent:  # a repeat (below) of a SIGTERM already handled
+        return
+    _acked = _sent
+    _raise_terminated(signal.SIGTERM, frame)
+
+
+def _forward(main_ident: int) -> None:
+    """The forwarder thread: SIGTERM (taken with sigwait) -> SIGUSR2 to the main thread, repeated until the
+    main thread has run the handler.  Python runs a handler between bytecodes: a signal that lands just
+    before a blocking call (a sleep, a wait without timeout) would otherwise be seen only when the call
+    returns; a repeat interrupts the call."""
+    import time
+
+    global _sent
+    while True:
+        signal.sigwait({signal.SIGTERM})
+        _sent += 1
+        for _ in range(200):  # 10 s; the handler runs within microseconds of a repeat
+            signal.pthread_kill(main_ident, _FORWARD_AS)
+            time.sleep(0.05)
+            if _acked == _sent:
+                break
+
+
+_FORWARD_AS = getattr(signal, "SIGUSR2", None)
+
+
 def install() -> None:
     """Main CLI process: SIGTERM raises :class:`Terminated` (outputs are atomic, so nothing is half-written);
-    SIGINT raises KeyboardInterrupt as usual, and both are remembered (:func:`received`)."""
-    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    SIGINT raises KeyboardInterrupt as usual, and both are remembered (:func:`received`).
+
+    Call it before numpy, OpenCV or pycolmap are imported: SIGTERM is then blocked in every thread and
+    forwarded to the main thread (module doc), so glog's handler never sees it.  Child processes inherit
+    the blocked mask; ``ibvsplan.batch`` workers unblock it first thing.
+    """
+    global _forwarder
+    main = threading.current_thread() is threading.main_thread()
+    if main and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _raise_interrupt)
     _set(_raise_terminated)
+    if main and _forwarder is None and _FORWARD_AS is not None and hasattr(signal, "pthread_sigmask"):
+        signal.signal(_FORWARD_AS, _forwarded)
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})  # before the thread starts: it inherits it
+        _forwarder = threading.Thread(target=_forward, args=(threading.main_thread().ident,),
+                                      name="ibvsplan-sigterm", daemon=True)
+        _forwarder.start()
 
 
 def quiet_exit_on_sigterm() -> None:
@@ -143,12 +197,12 @@ def import_pycolmap():
     """
     main = threading.current_thread() is threading.main_thread() and _handler is not None
     with held():
-        if main:
-            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM}) if main else None
         try:
             import pycolmap
         finally:
             if main:
                 reassert()
-                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+                if signal.SIGTERM not in old:  # blocked for good when install() forwards it
+                    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     return pycolmap

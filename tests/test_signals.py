@@ -184,3 +184,45 @@ def test_sigterm_during_pycolmaps_import_is_raised_after_it(tmp_path):
         print("usable", callable(pycolmap.Camera))
         """, tmp_path)
     assert r.stdout.split("\n")[:2] == ["terminated", "usable True"], (r.stdout, r.stderr)
+
+
+def test_after_install_no_thread_can_take_sigterm_and_it_still_arrives(tmp_path):
+    """glog (installed by pycolmap's import) kills the process with a stack dump when any thread takes a
+    SIGTERM while its handler is in place; OpenBLAS's and OpenCV's threads used to be able to.  After
+    install() every thread of the CLI process blocks SIGTERM (read from /proc: the kernel's own record), a
+    forwarder hands it to the main thread, and the handler runs there even when the signal lands just
+    before a blocking call (the sleep below)."""
+    if not Path("/proc/self/task").is_dir():
+        pytest.skip("needs /proc")
+    r = run_child("""
+        import threading
+        import numpy as np, cv2
+        cv2.setNumThreads(2)
+        cv2.GaussianBlur(np.zeros((512, 512), np.float32), (5, 5), 1.0)  # OpenCV's pool starts at its first call
+        from ibvsplan._signals import import_pycolmap
+        import_pycolmap()
+        open_to_sigterm = []
+        for task in Path("/proc/self/task").iterdir():
+            if int(task.name) == getattr(getattr(_signals, "_forwarder", None), "native_id", -1):
+                continue  # it waits for SIGTERM in sigwait (the kernel unblocks it for the wait): no handler runs
+            status = (task / "status").read_text()
+            blocked = int(status.split("SigBlk:")[1].split()[0], 16)
+            if not blocked & (1 << (signal.SIGTERM - 1)):
+                open_to_sigterm.append(status.split("Name:")[1].split()[0])
+        print("threads", len(list(Path("/proc/self/task").iterdir())), "open", open_to_sigterm)
+        def kill_soon():
+            time.sleep(0.2)
+            os.kill(os.getpid(), signal.SIGTERM)
+        threading.Thread(target=kill_soon).start()
+        t0 = time.monotonic()
+        try:
+            time.sleep(30)
+            print("not interrupted")
+        except _signals.Terminated:
+            print("terminated", "late" if time.monotonic() - t0 > 5 else "at once")
+        """, tmp_path)
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("threads ") and int(lines[0].split()[1]) >= 3, r.stdout  # numpy/OpenCV started some
+    assert lines[0].endswith("open []"), r.stdout
+    assert lines[1] == "terminated at once", (r.stdout, r.stderr)
+    assert "Aborted" not in r.stderr, r.stderr
