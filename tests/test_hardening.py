@@ -369,6 +369,13 @@ CASES = [
     ("bag_frame_range_empty", _bag(_good_bag, "--frames", "1:1"), 6, "selects 0"),
     ("bag_goal_time_far", _bag(_good_bag, "--goal-time", "999"), 6, "outside the topic"),
     ("bag_folder_without_bag", _bag(lambda kit, d: ((d / "notabag").mkdir(), d / "notabag")[1]), 6, "not a ROS2 bag"),
+    # --- info (one input: its own code)
+    ("info_missing", lambda kit, d: ["info", "nothere.bag"], 3, "input not found"),
+    ("info_not_a_bag_image_or_camera", lambda kit, d: ((d / "notes.txt").write_text("x"), ["info", "notes.txt"])[1], 3,
+     "not a bag, an image or a camera file"),
+    ("info_truncated_bag", lambda kit, d: ["info", _truncated_bag(kit, d).name], 6, "corrupt or truncated"),
+    ("info_output_folder_missing", lambda kit, d: (_copy(kit, d, "run.bag"), ["info", "run.bag", "-o", "no/x.yaml"])[1], 3,
+     "does not exist"),
 ]
 
 
