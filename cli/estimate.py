@@ -69,8 +69,8 @@ def estimate(inputs, output, **opts):
 
 def summary_line(r: dict, label: str = "estimate", output: str | None = None) -> str:
     """One stderr line summarising an estimation report (``label``: e.g. ``estimate[a.png b.png]``); it ends with
-    the route that found G (``route essential (calibrated | self-calibrated | coarse-guess)``, ``route probe``,
-    ``route infinity``)."""
+    the route that found G: for the calibrated route the model it used (``route essential | homography | rotation
+    (calibrated | self-calibrated | coarse-guess)``), else ``route probe``, ``route infinity``."""
     method = r.get("method", "")
     probe, inf = r.get("probe") or {}, r.get("infinity") or {}
     what = f"{r['matches']} tracks in 3 views" if method == "probe" else f"{r['matches']} matches"
@@ -84,7 +84,11 @@ def summary_line(r: dict, label: str = "estimate", output: str | None = None) ->
         s += (f"route infinity (G without K from {inf.get('far_inliers', '?')} of {inf.get('far_matches', '?')} far "
               f"matches, not planned; far rms {inf.get('far_rms_px', float('nan')):.2f} px)")
     else:
-        s += f"f {r['focal_px']:.1f} px ({r['focal_source']}); route {r.get('route', 'essential')} ({method})"
+        # the calibrated route fits an essential matrix, a homography or a pure rotation: name the one used
+        route = r.get("route", "essential")
+        if route == "essential" and r.get("model") in ("essential", "homography", "rotation"):
+            route = r["model"]
+        s += f"f {r['focal_px']:.1f} px ({r['focal_source']}); route {route} ({method})"
     if method in ("probe", "infinity"):
         s += "; no K" if r.get("focal_px") is None else f"; K for the camera path: f {r['focal_px']:.1f} px ({r['focal_source']})"
     return s if output is None else s + f" -> {'stdout' if output == '-' else output}"

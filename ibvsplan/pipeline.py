@@ -364,6 +364,15 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
 
     ver = verify(model, p0u[c], p1u[c], size, kind=corr.kind, exact=corr.exact, ransac_px=thr, matches_total=corr.n,
                  refit=refit if needs_K else None)
+    # 5b focal sensitivity: with a coarse guess, does the answer depend on the focal the views do not determine?
+    fsens = None
+    if needs_K and cal.method == "coarse-guess" and not static:
+        from .estimation.calibration import focal_sensitivity
+
+        fsens = focal_sensitivity(model, p0u[c], p1u[c], cam.K, size, max(thr, 3.0) if corr.exact else thr)
+        if fsens.verdict == "dependent":
+            raise EstimationError(fsens.message(), hint="give --camera FILE or --focal PX, or a calibration-free route "
+                                                        "(--probe PROBE; --infinity-roi X,Y,W,H)")
     # FOV: the undistorted sensor (lens distortion), else the image
     fov = None
     if cam.has_distortion:
@@ -391,6 +400,8 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
         cal = dataclasses.replace(cal, focal_check=chk)
         warnings += list(w)
     rep = assemble_report(str(features), corr, cal, seg, model, ver, P0, P1, res, size, thr, warnings)
+    if fsens is not None:
+        rep.focal_sensitivity = fsens.as_dict()
     if route == "probe":
         rep.probe = _route_record(model.checks, corr.stats, ("keypoints_probe", "matches_initial_goal", "matches_initial_probe",
                                                              "tracks"))

@@ -20,23 +20,26 @@ def run(*args):
 
 @pytest.fixture(scope="module")
 def pairs(tmp_path_factory):
-    """A planar scene (focal not observable: the coarse-guess warning) and a two-plane one (self-calibrates)."""
+    """A forward move (focal not observable, but the rotation does not depend on it: planned with the coarse-guess
+    warning), a planar scene (focal not observable and the rotation depends on it: refused) and a two-plane one
+    (self-calibrates)."""
     import cv2
 
     from ibvsplan.synthetic_images import render_pair
 
     d = tmp_path_factory.mktemp("strict")
     out = {}
-    for scene in ("planar", "two_plane"):
-        p = render_pair(scene, "general", size=(640, 480))
-        cv2.imwrite(str(d / f"{scene}0.png"), p.img0)
-        cv2.imwrite(str(d / f"{scene}1.png"), p.img1)
-        out[scene] = (d / f"{scene}0.png", d / f"{scene}1.png", p)
+    for name, scene, motion in (("planar", "planar", "general"), ("two_plane", "two_plane", "general"),
+                                ("forward", "two_plane", "forward")):
+        p = render_pair(scene, motion, size=(640, 480))
+        cv2.imwrite(str(d / f"{name}0.png"), p.img0)
+        cv2.imwrite(str(d / f"{name}1.png"), p.img1)
+        out[name] = (d / f"{name}0.png", d / f"{name}1.png", p)
     return out
 
 
 def test_strict_refuses_a_guessed_focal_with_the_warning_as_reason(tmp_path, pairs):
-    a, b, _ = pairs["planar"]
+    a, b, _ = pairs["forward"]   # (the planar pair is refused without --strict now: its rotation depends on the focal)
     loose = run("plan", a, b, "-o", tmp_path / "loose.csv")
     assert loose.returncode == 0, loose.stderr
     assert "coarse guess" in loose.stderr  # the premise: without --strict the plan goes out, warned
@@ -63,12 +66,12 @@ def test_strict_keeps_a_clean_estimate_byte_for_byte(tmp_path, pairs):
 
 def test_batch_strict_refuses_only_the_warned_bag(tmp_path, pairs):
     """An uncalibrated CameraInfo (K = 0, common with ROS drivers) is a note, not a doubt: that bag self-calibrates
-    and plans; the planar bag without calibration gets the coarse guess and is refused."""
+    and plans; the forward-moving bag without calibration gets the coarse guess (warned) and is refused."""
     import cv2
 
     src = tmp_path / "bags"
     src.mkdir()
-    for scene, K_ in (("planar", None), ("two_plane", np.zeros((3, 3)))):
+    for scene, K_ in (("forward", None), ("two_plane", np.zeros((3, 3)))):
         a, b, _ = pairs[scene]
         frames = [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in (a, b)]
         write_image_bag(src / f"{scene}.bag", frames, camera_info=K_ is not None, K_=K_)
@@ -78,8 +81,8 @@ def test_batch_strict_refuses_only_the_warned_bag(tmp_path, pairs):
     assert r.returncode == 1, r.stderr
     rows = {ln.split(",")[0]: ln for ln in (tmp_path / "out" / "summary.csv").read_text().splitlines()[1:]}
     assert ",ok," in rows[str(src / "two_plane.bag")]
-    assert ",error," in rows[str(src / "planar.bag")] and "refused (--strict)" in rows[str(src / "planar.bag")]
-    assert not (tmp_path / "out" / "planar.csv").exists()
+    assert ",error," in rows[str(src / "forward.bag")] and "refused (--strict)" in rows[str(src / "forward.bag")]
+    assert not (tmp_path / "out" / "forward.csv").exists()
 
 
 @pytest.mark.parametrize("opts", [("--topic", "/cam/image_raw"), ("--goal-time", "3"), ("--initial-index", "1"),

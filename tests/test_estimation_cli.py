@@ -284,7 +284,9 @@ def test_mask_per_image(tmp_path, paper_pair):
     m[100:400, 150:500] = 255
     cv2.imwrite(str(tmp_path / "m.png"), m)
     out = tmp_path / "g.yaml"
-    r = run("estimate", d / "a.png", d / "b.png", "--mask", tmp_path / "m.png", "--mask", tmp_path / "m.png", "--points", "all", "-o", out)
+    # --focal: the masked region is one plane, whose rotation depends on a focal the views do not determine
+    r = run("estimate", d / "a.png", d / "b.png", "--mask", tmp_path / "m.png", "--mask", tmp_path / "m.png", "--points", "all",
+            "--focal", "704", "-o", out)
     assert r.returncode == 0, r.stderr
     p0 = np.array(yaml.safe_load(out.read_text())["p0"])
     assert p0[:, 0].min() >= 149 and p0[:, 0].max() <= 500 and p0[:, 1].min() >= 99 and p0[:, 1].max() <= 400
@@ -344,15 +346,19 @@ def test_motion_option_and_geometry_file_keys(tmp_path):
         cv2.imwrite(str(tmp_path / f"{name}0.png"), p.img0)
         cv2.imwrite(str(tmp_path / f"{name}1.png"), p.img1)
     out = tmp_path / "g.yaml"
+    # without K the moving object (a plane) is refused: its rotation depends on the focal, which a plane does not fix
     r = run("estimate", tmp_path / "one0.png", tmp_path / "one1.png", "-o", out)
+    assert r.returncode == 5 and "focal is not observable" in one_error_line(r) and not out.exists()
+    focal = ("--focal", f"{one.K[0, 0]:g}")
+    r = run("estimate", tmp_path / "one0.png", tmp_path / "one1.png", *focal, "-o", out)
     assert r.returncode == 0, r.stderr
     assert sum(ln.startswith("warning:") and "motion: " in ln for ln in r.stderr.splitlines()) == 1
     g = yaml.safe_load(out.read_text())["estimation"]
     assert g["motion"]["mode"] == "auto" and g["motion"]["decision"] == "moving"
     assert {s["label"] for s in g["motion"]["sets"]} >= {"static", "moving-1"}
-    assert g["method"] in ("self-calibrated", "coarse-guess") and g["depths"] == "observable"
+    assert g["method"] == "calibrated" and g["depths"] == "observable"
     assert g["evidence"]["inliers"] >= 12 and g["evidence"]["log10_nfa"] < 0
-    r = run("estimate", tmp_path / "one0.png", tmp_path / "one1.png", "--motion", "all", "-o", out)
+    r = run("estimate", tmp_path / "one0.png", tmp_path / "one1.png", "--motion", "all", *focal, "-o", out)
     assert r.returncode == 0 and yaml.safe_load(out.read_text())["estimation"]["motion"]["decision"] == "all"
     out2 = tmp_path / "g2.yaml"
     for cmd in ("estimate", "plan"):

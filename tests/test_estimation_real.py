@@ -8,6 +8,7 @@ import re
 import numpy as np
 import pytest
 
+from ibvsplan.errors import EstimationError
 from ibvsplan.pipeline import estimate_geometry
 
 pytestmark = pytest.mark.shared_data
@@ -125,7 +126,13 @@ def test_graffiti_matches_agree_with_ground_truth_homography(shared_data):
         pytest.skip("opencv_graf absent")
     txt = (d / "H1to3p.xml").read_text()
     Hgt = np.array([float(x) for x in re.search(r"<data>(.*?)</data>", txt, re.S).group(1).split()]).reshape(3, 3)
-    geom, rep = estimate_geometry(read_gray(d / "graf1.png"), read_gray(d / "graf3.png"), points="all")
+    i0, i1 = read_gray(d / "graf1.png"), read_gray(d / "graf3.png")
+    # without a focal the wall's rotation depends on it (18.7 deg over lenses of 30-110 deg): refused (before: planned
+    # with the coarse guess, warned); the matches themselves do not depend on K, so a nominal focal checks them
+    with pytest.raises(EstimationError) as ei:
+        estimate_geometry(i0, i1, points="all")
+    assert "focal is not observable" in ei.value.what
+    geom, rep = estimate_geometry(i0, i1, points="all", focal=800.0)
     q = np.c_[geom.p0_px, np.ones(geom.m)] @ Hgt.T
     err = np.linalg.norm(q[:, :2] / q[:, 2:] - geom.p1_px, axis=1)
     assert rep["inliers"] > 200
@@ -134,7 +141,7 @@ def test_graffiti_matches_agree_with_ground_truth_homography(shared_data):
     assert rep["model"] == "homography"
     assert np.median(err) < GRAF_MATCH_TOL_PX
     assert np.percentile(err, 90) < GRAF_MATCH_P90_TOL_PX
-    assert rep["focal_source"] == "coarse-guess" and rep["warnings"]
+    assert rep["focal_source"] == "option:--focal"
 
 
 def test_duckietown_apriltag_rotation(shared_data):
@@ -323,3 +330,52 @@ def test_unrelated_real_images_are_refused(shared_data):
     with pytest.raises(EstimationError) as ei:
         estimate_geometry(read_gray(a), read_gray(b))
     assert "inliers of" in ei.value.what
+
+
+# ------------------------------------------------------------------ a coarse-guess focal the rotation depends on
+DUCK_FOCAL_PX, DUCK_PP = 331.4, (528.0, 396.0)   # test_info.yaml's K (fx 329.9, fy 332.9), as a user types it
+
+
+@pytest.mark.parametrize("folder,prefix,camfile", [("visp_eye_in_hand_2022", "image-", "camera.xml"),
+                                                   ("visp_franka_eye_in_hand", "franka_image-", "franka_camera.xml")])
+def test_visp_chessboard_without_camera_is_refused_with_the_focal_numbers(shared_data, folder, prefix, camfile):
+    """No --camera: the board is a plane, self-calibration fails and the guess (768 px; true 605-608 px) bent the
+    rotation 5-16 deg (planned, warned).  Now exit 5 with the angles across the focal range; the same pairs with
+    --camera plan within the tolerances of test_visp_2022_chessboard_rotation / test_franka_chessboard_rotation."""
+    from ibvsplan.io.images import read_gray
+
+    d, frames, cam = _visp(shared_data, folder, prefix, camfile, "cMo_pnp")
+    for a, b in [(1, 3), (2, 5), (4, 7)]:
+        i0, i1 = read_gray(d / f"{prefix}{a}.png"), read_gray(d / f"{prefix}{b}.png")
+        with pytest.raises(EstimationError) as ei:
+            estimate_geometry(i0, i1, features="chessboard:9x6")
+        assert ei.value.exit_code == 5 and "focal is not observable" in ei.value.what and "--camera" in ei.value.hint
+        A, B = np.array(frames[f"{prefix}{a}.png"]["cMo_pnp"]), np.array(frames[f"{prefix}{b}.png"]["cMo_pnp"])
+        geom, rep = estimate_geometry(i0, i1, camera=cam, features="chessboard:9x6", points="all")
+        assert rep["method"] == "calibrated" and "focal_sensitivity" not in rep
+        assert rot_err_deg(R_est(geom), (A @ np.linalg.inv(B))[:3, :3]) < CHESSBOARD_2022_ROT_TOL_DEG
+
+
+def test_duckietown_apriltag_without_K_is_refused_and_plans_with_the_focal(shared_data, tmp_path):
+    """The wide-angle duckietown camera (f 331 px, guess 1267 px): the guess doubled the rotation (30 -> 86.6 deg,
+    planned).  Now `plan` exits 5 with one error line; with --focal 331.4 --principal-point 528,396 it plans."""
+    import subprocess
+    import sys
+
+    d, _ = _duck(shared_data)
+    a, b = d / "test_image_rotation_0.png", d / "test_image_rotation_30.png"
+    cmd = [sys.executable, "-m", "ibvsplan", "plan", str(a), str(b), "--features", "apriltag:36h11"]
+    r = subprocess.run(cmd + ["-o", str(tmp_path / "p.csv")], capture_output=True, text=True, timeout=180)
+    lines = r.stderr.splitlines()
+    assert r.returncode == 5 and len(lines) == 1 and lines[0].startswith("error: ") and "focal is not observable" in lines[0]
+    assert not (tmp_path / "p.csv").exists()
+    r = subprocess.run(cmd + ["--focal", str(DUCK_FOCAL_PX), "--principal-point", "528,396", "-o", str(tmp_path / "p.csv")],
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    from ibvsplan.io.images import read_gray
+
+    img0 = read_gray(a)
+    for rz in (-60, -20, 30, 50):
+        geom, rep = estimate_geometry(img0, read_gray(d / f"test_image_rotation_{rz}.png"), features="apriltag:36h11",
+                                      focal=DUCK_FOCAL_PX, principal_point=DUCK_PP)
+        assert abs(rep["theta_deg"] - abs(rz)) < APRILTAG_NOMINAL_TOL_DEG, (rz, rep["theta_deg"])

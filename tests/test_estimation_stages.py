@@ -18,7 +18,7 @@ from ibvsplan.pipeline import estimate_geometry
 from ibvsplan.synthetic_images import render_pair
 
 ROT_TOL_DEG_MOVING_CALIBRATED = 0.5    # moving object before a static background, K known (measured 0.08)
-ROT_TOL_DEG_MOVING_COARSE = 3.0        # same, focal guessed (measured 1.2)
+ROT_TOL_DEG_MOVING_COARSE = 3.0        # same, K unknown but the true focal given as --focal (the guess is refused)
 ROT_TOL_DEG_SMALL_OBJECT = 2.5         # one of two 0.18 m objects picked by --roi, K known (measured 0.8, 2.1: the homography of its plate)
 FOCAL_ERROR = 0.2                      # the wrong --focal of item 8 (20 % off)
 
@@ -114,8 +114,9 @@ def test_report_records_the_calibration_method():
     p = cached(("two_plane", "general"), lambda: render_pair("two_plane", "general"))
     assert estimate_geometry(p.img0, p.img1, camera=gt_camera(p))[1]["method"] == "calibrated"
     assert estimate_geometry(p.img0, p.img1)[1]["method"] == "self-calibrated"
-    q = cached(("planar", "general"), lambda: render_pair("planar", "general"))
-    assert estimate_geometry(q.img0, q.img1)[1]["method"] == "coarse-guess"
+    q = cached(("two_plane", "forward"), lambda: render_pair("two_plane", "forward"))
+    rep = estimate_geometry(q.img0, q.img1)[1]
+    assert rep["method"] == "coarse-guess" and rep["focal_sensitivity"]["verdict"] == "independent"
 
 
 def test_duplicate_matches_count_once():
@@ -172,10 +173,16 @@ def test_item2_unobservable_translation_after_the_fit():
 # ---------------------------------------------------------------------------------------------- item 4
 @pytest.mark.parametrize("calibrated", [True, False])
 def test_item4_moving_object_before_a_static_background(calibrated):
-    """Fixed camera, the object turns 16 deg: auto plans for the object and says so (before: R ~ I)."""
+    """Fixed camera, the object turns 16 deg: auto plans for the object and says so (before: R ~ I).  Without K
+    (``calibrated`` False) the object, a plane, does not fix the focal and its rotation depends on it: refused
+    (exit 5, the focal-sensitivity numbers); with the true focal given as --focal it plans."""
     p = moving_pair("one")
     cam = gt_camera(p) if calibrated else None
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=cam, points="all")
+    if not calibrated:
+        with pytest.raises(EstimationError) as ei:
+            estimate_geometry(p.img0, p.img1, points="all")
+        assert "focal is not observable" in ei.value.what and "--focal" in ei.value.hint
+    geom, rep = estimate_geometry(p.img0, p.img1, camera=cam, focal=None if calibrated else float(p.K[0, 0]), points="all")
     tol = ROT_TOL_DEG_MOVING_CALIBRATED if calibrated else ROT_TOL_DEG_MOVING_COARSE
     assert rot_err_deg(R_est(geom), p.R_0_from_1) < tol
     assert rep["motion"]["decision"] == "moving"

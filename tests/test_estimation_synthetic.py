@@ -122,12 +122,18 @@ def test_small_planar_target_two_solutions_rule_and_user_choice():
         estimate_geometry(p.img0, p.img1, camera=gt_camera(p), matches=(p0, p1), homography_solution=3)
 
 
-def test_planar_scene_without_calibration_falls_back_with_a_warning():
+def test_planar_scene_without_calibration_is_refused_its_rotation_depends_on_the_focal():
+    """A plane does not fix the focal, and its homography's decomposition (hence G = K R K^-1) depends on it:
+    the coarse guess is refused with the numbers (before: planned with a warning, 2.1 deg off here and 10-19 deg on
+    the ViSP boards).  With the true focal it plans (the guess was 9 % off here)."""
+    from ibvsplan.errors import EstimationError
+
     p = pair("planar", "general")
-    geom, rep = estimate_geometry(p.img0, p.img1, points=8)
-    assert rep["focal_source"] == "coarse-guess"
-    assert any("self-calibration failed" in w for w in rep["warnings"])
-    assert geom.m == 8
+    with pytest.raises(EstimationError) as ei:
+        estimate_geometry(p.img0, p.img1, points=8)
+    assert ei.value.exit_code == 5 and "focal is not observable" in ei.value.what and "--camera" in ei.value.hint
+    geom, rep = estimate_geometry(p.img0, p.img1, points=8, focal=float(p.K[0, 0]), principal_point=(p.K[0, 2], p.K[1, 2]))
+    assert rep["method"] == "calibrated" and geom.m == 8 and "focal_sensitivity" not in rep
 
 
 def test_pure_rotation_gives_g_zero_and_exact_G_without_calibration():

@@ -29,7 +29,8 @@ import numpy as np
 
 __all__ = ["FocalEstimate", "self_calibrate_focal", "F_BOUNDS", "COARSE_FOCAL_FACTOR", "Calibration", "calibrate",
            "check_focal_against_G", "coarse_guess",
-           "prior_camera", "FOCAL_CHECK_TOL", "CALIBRATION_METHODS"]
+           "prior_camera", "FOCAL_CHECK_TOL", "CALIBRATION_METHODS", "FocalSensitivity", "focal_sensitivity",
+           "focal_range_px", "FOCAL_SENSITIVITY_HFOV_DEG", "FOCAL_SENSITIVITY_MAX_DEG"]
 
 #: Plausible focal lengths, as multiples of max(W, H) (FOV about 19 .. 118 deg across the long side).
 F_BOUNDS = (0.3, 3.0)
@@ -318,3 +319,145 @@ def check_focal_against_G(G_0_from_1: np.ndarray, prior, image_size: tuple[int, 
             f"from a rotation, {100 * dev_obs:.1f} % with f = {f_obs:.0f} px ({100 * diff:+.1f} %); G and the image "
             "paths do not use K, but the camera path (--camera-path, --normalized, render) does: check --camera / --focal",)
     return check, ()
+
+
+# ====================================================================== focal sensitivity (coarse guess)
+#: the lenses a coarse-guess estimate must be right for: horizontal field of view across the long side of the
+#: image, widest first (deg).  f = max(W, H) / (2 tan(HFOV / 2)): 110 deg -> 0.35 max(W, H), 30 deg -> 1.87
+#: max(W, H) (the coarse guess 1.2 max(W, H) is 45 deg).  A wide-angle robot camera (duckietown: 115 deg) is near
+#: the wide end, a machine-vision lens near the narrow end.
+FOCAL_SENSITIVITY_HFOV_DEG = (110.0, 30.0)
+#: focals tried across that range (geometric grid, plus the guess itself)
+FOCAL_SENSITIVITY_STEPS = 5
+#: the rotation may change by at most this much (deg) across the focals tried (the fold check's bound,
+#: verification.MAX_ROTATION_SPREAD_DEG: an error the planner treats as "not determined")
+FOCAL_SENSITIVITY_MAX_DEG = 5.0
+#: the re-fits use at most this many of the model's inliers (evenly strided, deterministic)
+FOCAL_SENSITIVITY_POINTS = 400
+
+
+@dataclass(frozen=True)
+class FocalSensitivity:
+    """Output contract of :func:`focal_sensitivity`: does the two-view answer depend on the focal?
+
+    ``focals_px`` (k,): the focals tried (px, ascending; the guess among them); ``theta_deg`` (k,): the rotation
+    angle of the model re-fitted with each (NaN where no model fits); ``G_rel_diff`` (k,): relative Frobenius
+    difference of det-normalised G (in pixel coordinates scaled by 1 / max(W, H)) from the guess's;
+    ``rotation_spread_deg``: the largest angle between any two of the re-fitted rotations (frame 0 = initial
+    camera); ``verdict``: ``independent`` (spread <= ``FOCAL_SENSITIVITY_MAX_DEG``), ``dependent`` or
+    ``not-applicable`` (``reason`` says why: G does not use K, nothing moves)."""
+
+    focals_px: tuple = ()
+    theta_deg: tuple = ()
+    G_rel_diff: tuple = ()
+    rotation_spread_deg: float | None = None
+    verdict: str = "not-applicable"
+    reason: str = ""
+    guess_px: float | None = None
+
+    def as_dict(self) -> dict:
+        r2 = lambda v: None if v is None or not np.isfinite(v) else round(float(v), 2)  # noqa: E731
+        d = {"verdict": self.verdict, "threshold_deg": FOCAL_SENSITIVITY_MAX_DEG}
+        if self.reason:
+            d["reason"] = self.reason
+        if self.focals_px:
+            d.update(guess_px=r2(self.guess_px), hfov_range_deg=list(FOCAL_SENSITIVITY_HFOV_DEG),
+                     focals_px=[r2(f) for f in self.focals_px], theta_deg=[r2(t) for t in self.theta_deg],
+                     G_rel_diff=[None if not np.isfinite(v) else round(float(v), 4) for v in self.G_rel_diff],
+                     rotation_spread_deg=r2(self.rotation_spread_deg))
+        return d
+
+    def message(self) -> str:
+        """The one-line refusal: the angles at the ends of the focal range."""
+        th = np.asarray(self.theta_deg, float)
+        ok = np.flatnonzero(np.isfinite(th))
+        lo, hi = ok[0], ok[-1]
+        g = int(np.argmin(np.abs(np.asarray(self.focals_px) - self.guess_px)))
+        return (f"the focal is not observable from these views and the rotation depends on it: {th[lo]:.1f} deg at "
+                f"f = {self.focals_px[lo]:.0f} px, {th[hi]:.1f} deg at f = {self.focals_px[hi]:.0f} px ({th[g]:.1f} deg "
+                f"with the coarse guess {self.guess_px:.0f} px; the rotations differ by up to {self.rotation_spread_deg:.1f}"
+                f" deg over lenses of {FOCAL_SENSITIVITY_HFOV_DEG[1]:g}-{FOCAL_SENSITIVITY_HFOV_DEG[0]:g} deg field of view)")
+
+
+def focal_range_px(image_size: tuple[int, int]) -> tuple[float, float]:
+    """(f_min, f_max) px of the lenses ``FOCAL_SENSITIVITY_HFOV_DEG`` across the long side of ``image_size`` (w, h)."""
+    half = 0.5 * max(image_size)
+    wide, narrow = FOCAL_SENSITIVITY_HFOV_DEG
+    return half / np.tan(np.radians(wide) / 2), half / np.tan(np.radians(narrow) / 2)
+
+
+def _refit_rotation(model_kind: str, p0: np.ndarray, p1: np.ndarray, H: np.ndarray | None, K: np.ndarray,
+                    choice: int, thr: float) -> np.ndarray | None:
+    """R_0_from_1 of the two-view model ``model_kind`` re-fitted with ``K`` on the same inliers (None: no model)."""
+    import cv2
+
+    from .twoview import CHEIRALITY_MAX_DEPTH, _homography_solutions
+
+    if model_kind == "homography":
+        sols = _homography_solutions(H, K, p0, p1)   # the same rule orders them: the goal camera faces the plane
+        return None if not sols else sols[min(choice, len(sols)) - 1]["R"]
+    cv2.setRNGSeed(0)
+    try:
+        E, m = cv2.findEssentialMat(p1, p0, K, method=cv2.USAC_MAGSAC, prob=0.9999, threshold=thr)
+        if E is None or E.shape != (3, 3) or m is None:
+            return None
+        n, R, _, _, _ = cv2.recoverPose(E, p1, p0, K, distanceThresh=CHEIRALITY_MAX_DEPTH, mask=m.copy())
+    except cv2.error:
+        return None
+    return None if n < 5 else np.asarray(R, np.float64)
+
+
+def focal_sensitivity(model, p0_px: np.ndarray, p1_px: np.ndarray, K_guess: np.ndarray, image_size: tuple[int, int],
+                      ransac_px: float) -> FocalSensitivity:
+    """Does the two-view model depend on a focal the views do not determine (the coarse guess)?
+
+    ``model``: the TwoViewModel fitted with ``K_guess`` (3, 3) to ``p0_px`` (initial), ``p1_px`` (goal) (n, 2),
+    ideal pixels; its ``inliers`` index them.  The same model (``homography``: the inliers' homography,
+    decomposed with each K by the same solution rule; ``essential``: the essential matrix re-fitted on the
+    inliers, then the relative pose) is redone with K(f) = [[f, 0, cx], [0, f, cy], [0, 0, 1]] (the guess's
+    principal point) for ``FOCAL_SENSITIVITY_STEPS`` focals across :func:`focal_range_px` and the guess.
+    G = K R K^-1 (eq. 3) and R_0_from_1 (frame 0 = initial camera) are compared: ``rotation_spread_deg`` is the
+    largest angle between two of the rotations.  A rotation model (G = the homography, whatever K), a model
+    without a rotation or one with unobservable depths is ``not-applicable``: its G does not use K."""
+    import cv2
+
+    if model.model not in ("homography", "essential") or model.R_0_from_1 is None or model.depths != "observable":
+        return FocalSensitivity(reason=f"G does not depend on K (model {model.model}, depths {model.depths})")
+    inl = model.inliers
+    step = max(1, int(np.ceil(inl.size / FOCAL_SENSITIVITY_POINTS)))
+    inl = inl[::step]
+    p0 = np.ascontiguousarray(p0_px[inl], np.float64)
+    p1 = np.ascontiguousarray(p1_px[inl], np.float64)
+    H = None
+    if model.model == "homography":
+        H, _ = cv2.findHomography(p1, p0, 0)   # goal -> initial, least squares on the inliers (no RANSAC)
+        if H is None or not np.all(np.isfinite(H)):
+            return FocalSensitivity(reason="no homography re-fit on the inliers")
+    f_guess = float(K_guess[0, 0])
+    lo, hi = focal_range_px(image_size)
+    focals = np.unique(np.r_[np.geomspace(lo, hi, FOCAL_SENSITIVITY_STEPS), f_guess])
+    choice = int(model.homography_choice or 1)
+    s = 1.0 / max(image_size)
+    T = np.diag([s, s, 1.0])
+    Rs, Gs = [], []
+    for f in focals:
+        K = K_guess.astype(np.float64).copy()
+        K[0, 0] = K[1, 1] = f
+        R = _refit_rotation(model.model, p0, p1, H, K, choice, ransac_px)
+        Rs.append(R)
+        Gs.append(None if R is None else T @ K @ R @ np.linalg.inv(K) @ np.linalg.inv(T))   # det 1 (R is a rotation)
+    theta = np.array([np.nan if R is None else _angle_deg(R) for R in Rs])
+    gi = int(np.argmin(np.abs(focals - f_guess)))
+    G0 = Gs[gi]
+    gdiff = np.array([np.nan if G is None or G0 is None else np.linalg.norm(G - G0) / np.linalg.norm(G0) for G in Gs])
+    ok = [R for R in Rs if R is not None]
+    if len(ok) < 2:
+        return FocalSensitivity(tuple(focals), tuple(theta), tuple(gdiff), None, "not-applicable",
+                                "the model could not be re-fitted with the other focals", f_guess)
+    spread = max(_angle_deg(a.T @ b) for i, a in enumerate(ok) for b in ok[i + 1:])
+    verdict = "independent" if spread <= FOCAL_SENSITIVITY_MAX_DEG else "dependent"
+    return FocalSensitivity(tuple(focals), tuple(theta), tuple(gdiff), float(spread), verdict, "", f_guess)
+
+
+def _angle_deg(R: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))

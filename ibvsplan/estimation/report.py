@@ -41,6 +41,7 @@ class EstimationReport:
     motion: dict = field(default_factory=dict)       # motion segmentation: mode, decision, sets
     evidence: dict = field(default_factory=dict)     # verification numbers: inliers, ratio, spread, log10 NFA, support
     focal_check: dict = field(default_factory=dict)  # given vs observed focal (when observable)
+    focal_sensitivity: dict = field(default_factory=dict)  # coarse guess: the model re-fitted across a focal range
     probe: dict = field(default_factory=dict)        # the probe route's checks (pure translation, coplanarity, G std)
     infinity: dict = field(default_factory=dict)     # the infinity route's far-homography fit and parallax
     warnings: list = field(default_factory=list)
@@ -61,6 +62,8 @@ class EstimationReport:
             d.pop("target")
         if not self.focal_check:
             d.pop("focal_check")
+        if not self.focal_sensitivity:
+            d.pop("focal_sensitivity")
         for k in ("probe", "infinity"):
             if not getattr(self, k):
                 d.pop(k)

@@ -10,7 +10,10 @@ is refused (EstimationError, exit 5, with the numbers) unless
 * it beats chance: ``log10 NFA <= MAX_LOG10_NFA`` (``evidence.log10_nfa``: the expected number of models as
   good among random matches), and
 * its rotation is determined by the matches: refitted on each of ``FOLDS`` interleaved folds of the inliers
-  it stays within ``MAX_ROTATION_SPREAD_DEG`` (a few matches on a small object fit many motions).
+  it stays within ``MAX_ROTATION_SPREAD_DEG`` (a few matches on a small object fit many motions), and every fold
+  gives a model (a fold that gives none is evidence too: "k of 3 folds give no model").  The translation
+  direction K^-1 g of the folds is compared too: above ``TRANSLATION_SPREAD_WARN_DEG`` a warning with the numbers
+  (not a refusal: on small parallax the image paths depend on it little, the camera path does).
 
 Support (a false match that slides along its epipolar line satisfies the epipolar constraint and gets a
 wrong depth): for the ``essential`` model (and the calibration-free ``probe`` and ``infinity`` models, whose
@@ -31,7 +34,8 @@ import numpy as np
 from ..errors import EstimationError
 from .evidence import MAX_LOG10_NFA, SAMPLE_SIZE, alpha_epipolar, alpha_transfer, log10_nfa
 
-__all__ = ["Verification", "verify", "neighbour_disagreement", "rotation_spread_deg", "MAX_ROTATION_SPREAD_DEG", "MIN_INLIERS", "MIN_INLIER_RATIO", "MIN_SPREAD",
+__all__ = ["Verification", "verify", "neighbour_disagreement", "rotation_spread_deg", "fold_spread", "FoldSpread",
+           "TRANSLATION_SPREAD_WARN_DEG", "MAX_ROTATION_SPREAD_DEG", "MIN_INLIERS", "MIN_INLIER_RATIO", "MIN_SPREAD",
            "SUPPORT_K", "SUPPORT_PX", "RATIO_MARGIN", "WELL_SUPPORTED_PX"]
 
 MIN_INLIERS = 12
@@ -56,6 +60,11 @@ FOLDS = 3
 FOLD_POINTS = 200
 MAX_ROTATION_SPREAD_DEG = 5.0
 ROTATION_SPREAD_WARN_DEG = 2.0
+#: ... and the translation direction (K^-1 g) refitted on the folds: a warning above this (deg), never a refusal:
+#: on short moves (visp_rbt_sequence with its K, 1-5 cm at 0.9 m, direction 5-83 deg off) the planned image paths
+#: stay within 2.5 px of the ground-truth ones (the estimated R, t and depths explain the same small parallax);
+#: the camera path (--camera-path) is what the direction changes
+TRANSLATION_SPREAD_WARN_DEG = 10.0
 #: matches whose ratio (best / second best distance) is this far below the ratio test's threshold are preferred
 RATIO_MARGIN = 0.1
 #: models whose depths come from a 1-D (epipolar) fit, so that a match slid along its line gets a wrong depth:
@@ -142,28 +151,53 @@ def _nfa(model: str, n: int, k: int, thr: float, image_size) -> float:
     return log10_nfa(n, k, s, alpha_transfer(thr, image_size))
 
 
-def rotation_spread_deg(model, p0_px: np.ndarray, p1_px: np.ndarray, refit) -> float | None:
-    """How much the rotation depends on which inliers are used: the largest angle between the model's R and the
-    R refitted (``refit(p0, p1) -> TwoViewModel``) on each of ``FOLDS`` interleaved folds of its inliers (each
-    fold leaves one in FOLDS out; at most ``FOLD_POINTS`` per fold).  inf when a fold cannot be fitted; None when
-    the model has no R (a K-free route) or no rotation to check."""
+@dataclass(frozen=True)
+class FoldSpread:
+    """How much the motion depends on which inliers are used (:func:`fold_spread`): ``rotation_deg``, the largest
+    angle between the model's R_0_from_1 and a fold's; ``translation_deg``, the largest angle between the model's
+    translation direction K^-1 g (frame 0 = initial camera) and a fold's (None when g = 0 for the model or for
+    every fold); ``failed``: how many of the ``FOLDS`` folds gave no model (their angles are not counted)."""
+
+    rotation_deg: float
+    translation_deg: float | None
+    failed: int
+
+
+def fold_spread(model, p0_px: np.ndarray, p1_px: np.ndarray, refit) -> FoldSpread | None:
+    """Refit the model (``refit(p0, p1) -> TwoViewModel``) on each of ``FOLDS`` interleaved folds of its inliers
+    (each fold leaves one in FOLDS out; at most ``FOLD_POINTS`` per fold) and compare the rotation and the
+    translation direction with the model's.  ``p0_px``, ``p1_px`` (n, 2): the points the model's inliers index.
+    None when the model has no R (a K-free route) or no rotation to check."""
     if refit is None or model.R_0_from_1 is None or model.model == "rotation" or model.depths != "observable":
         return None
     inl = model.inliers
     step = max(1, int(np.ceil(inl.size / (FOLD_POINTS * FOLDS / (FOLDS - 1)))))
     inl = inl[::step]
-    worst = 0.0
+    t_ref = model.t_0_from_1
+    t_ref = None if t_ref is None or not np.linalg.norm(t_ref) > 0 else t_ref / np.linalg.norm(t_ref)
+    rot, trans, failed = 0.0, None, 0
     for f in range(FOLDS):
         sub = inl[np.arange(inl.size) % FOLDS != f]
         try:
             m = refit(p0_px[sub], p1_px[sub])
         except EstimationError:
-            return float("inf")
+            failed += 1
+            continue
         if m.R_0_from_1 is None:
             return None
         R = model.R_0_from_1.T @ m.R_0_from_1
-        worst = max(worst, float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)))))
-    return worst
+        rot = max(rot, float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)))))
+        t = m.t_0_from_1
+        if t_ref is not None and t is not None and np.linalg.norm(t) > 0:
+            c = float(np.clip(t_ref @ (t / np.linalg.norm(t)), -1.0, 1.0))
+            trans = max(trans or 0.0, float(np.degrees(np.arccos(c))))
+    return FoldSpread(rot, trans, failed)
+
+
+def rotation_spread_deg(model, p0_px: np.ndarray, p1_px: np.ndarray, refit) -> float | None:
+    """The rotation part of :func:`fold_spread` (deg; None where it does not apply, NaN when a fold gave no model)."""
+    fs = fold_spread(model, p0_px, p1_px, refit)
+    return None if fs is None else (float("nan") if fs.failed else fs.rotation_deg)
 
 
 def verify(model, p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple[int, int], *, kind: str, exact: bool,
@@ -189,12 +223,17 @@ def verify(model, p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple[int, i
         disagreement = neighbour_disagreement(model.G_0_from_1, model.g_0_from_1, P0, P1, model.Z1_rel)
     supported = disagreement <= max(SUPPORT_PX, 2.0 * thr)
     n_sup = int(supported.sum())
-    spread_R = rotation_spread_deg(model, p0_px, p1_px, refit) if features and not exact else None
+    fs = fold_spread(model, p0_px, p1_px, refit) if features and not exact else None
+    spread_R = None if fs is None or fs.failed else fs.rotation_deg
+    spread_t = None if fs is None or fs.failed else fs.translation_deg
     evidence = {"candidates": n, "inliers": k, "inlier_ratio": round(ratio, 4), "spread": round(spread, 4),
                 "log10_nfa": round(float(nfa), 1) if np.isfinite(nfa) else None,
                 "support_checked": bool(checked), "unsupported": int(k - n_sup)}
-    if spread_R is not None:
-        evidence["rotation_spread_deg"] = round(spread_R, 2) if np.isfinite(spread_R) else None
+    if fs is not None:
+        evidence["rotation_spread_deg"] = None if spread_R is None else round(spread_R, 2)
+        if fs.translation_deg is not None and not fs.failed:
+            evidence["translation_spread_deg"] = round(fs.translation_deg, 2)
+        evidence["folds_without_model"] = int(fs.failed)
     if matches_total is not None:
         evidence["matches"] = int(matches_total)
     warnings: list[str] = []
@@ -202,7 +241,8 @@ def verify(model, p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple[int, i
         numbers = (f"{k} inliers of {n} matches ({100 * ratio:.0f} %)"
                    + (f", {n_sup} confirmed by their neighbours" if checked else "")
                    + f", spread {100 * spread:.2f} % of the image, log10 NFA {nfa:.1f}"
-                   + ("" if spread_R is None else f", rotation varies by {spread_R:.1f} deg across {FOLDS} folds of the inliers"))
+                   + ("" if fs is None else f", {fs.failed} of {FOLDS} folds of the inliers give no model" if fs.failed
+                      else f", rotation varies by {spread_R:.1f} deg across {FOLDS} folds of the inliers"))
         why = []
         if n_sup < MIN_INLIERS:
             why.append(f"fewer than {MIN_INLIERS} {'confirmed ' if checked else ''}inliers")
@@ -214,6 +254,8 @@ def verify(model, p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple[int, i
             why.append(f"spread below {100 * MIN_SPREAD:.1f} %")
         if not nfa <= MAX_LOG10_NFA:
             why.append(f"no better than chance (log10 NFA > {MAX_LOG10_NFA:g})")
+        if fs is not None and fs.failed:
+            why.append(f"the rotation is not determined by the matches ({fs.failed} of {FOLDS} folds of the inliers give no model)")
         if spread_R is not None and not spread_R <= MAX_ROTATION_SPREAD_DEG:
             why.append(f"the rotation is not determined by the matches (varies by more than {MAX_ROTATION_SPREAD_DEG:g} deg)")
         if why:
@@ -221,6 +263,13 @@ def verify(model, p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple[int, i
                 f"the images do not show one rigid motion clearly enough to plan: {numbers}: {', '.join(why)}",
                 hint="check that both images show the same scene; try a --roi on the object, a target (--features "
                      "chessboard:COLSxROWS | aruco:DICT | apriltag:FAMILY), or --matches FILE")
+    if spread_t is not None and spread_t > TRANSLATION_SPREAD_WARN_DEG:
+        from .twoview import _translation_effect_px
+
+        eff = float(np.max(_translation_effect_px(model.G_0_from_1, model.g_0_from_1, P1, model.Z1_rel)))
+        warnings.append(f"the translation direction varies by {spread_t:.1f} deg across {FOLDS} folds of the {k} inliers "
+                        f"(it moves the points by at most {eff:.0f} px beyond the rotation, so the image paths depend "
+                        "on it little; the camera path does): a longer camera move, a target or more texture would do better")
     if spread_R is not None and ROTATION_SPREAD_WARN_DEG < spread_R <= MAX_ROTATION_SPREAD_DEG:
         warnings.append(f"the rotation varies by {spread_R:.1f} deg across {FOLDS} folds of the {k} inliers: expect "
                         f"errors of that order (a target or more texture would do better)")
