@@ -72,9 +72,11 @@ def test_rbt_short_baseline_is_not_decomposed_as_a_plane(shared_data):
 
 def test_self_calibrated_focal_is_not_used_for_a_plane(monkeypatch):
     """A plane's homography does not determine the focal; pycolmap does not always flag the plane (few matches)
-    and returns a focal anyway.  Before: that focal was used ('self-calibrated', no warning).  Now: the coarse
-    guess with its warning, the same as when pycolmap flags the plane.  Simulated here by a solver that always
-    returns a (wrong) focal on a rendered planar scene."""
+    and returns a focal anyway.  Before: that focal was used ('self-calibrated', no warning).  Then: the coarse
+    guess with its warning, the same as when pycolmap flags the plane; since the trust sweep that guess is itself
+    checked (its rotation depends on the focal here: refused, exit 5), and the message names the guess, not the
+    solver's 300 px.  Simulated by a solver that always returns a (wrong) focal on a rendered planar scene."""
+    from ibvsplan.errors import EstimationError
     from ibvsplan.estimation import calibration
     from ibvsplan.pipeline import estimate_geometry
     from ibvsplan.synthetic_images import render_pair
@@ -82,26 +84,26 @@ def test_self_calibrated_focal_is_not_used_for_a_plane(monkeypatch):
     monkeypatch.setattr(calibration, "self_calibrate_focal",
                         lambda *a, **k: calibration.FocalEstimate(300.0, "ok", "UNCALIBRATED", 100))
     p = render_pair("planar", "general")
-    geom, rep = estimate_geometry(p.img0, p.img1, points=8)
-    assert rep["model"] == "homography"
-    assert rep["method"] == "coarse-guess" and rep["focal_source"] == "coarse-guess"
-    assert geom.K[0, 0] == pytest.approx(calibration.COARSE_FOCAL_FACTOR * max(p.image_size))
-    assert any("not determined by a plane" in w and "coarse guess" in w for w in rep["warnings"])
+    with pytest.raises(EstimationError) as ei:
+        estimate_geometry(p.img0, p.img1, points=8)
+    guess = calibration.COARSE_FOCAL_FACTOR * max(p.image_size)
+    assert "focal is not observable" in ei.value.what and f"coarse guess {guess:.0f} px" in ei.value.what
 
 
 def test_visp_chessboard_sift_without_calibration_does_not_self_calibrate_on_the_plane(shared_data):
     """ViSP franka eye-in-hand 2 -> 3, SIFT, no --camera: 34 matches on the board, pycolmap gave f = 257 px (true
-    608) and the plan was 8.7 deg off with no calibration warning.  Now the coarse guess, and its warning."""
+    608) and the plan was 8.7 deg off with no calibration warning.  Then the coarse guess, and its warning; since the
+    trust sweep the guess is refused (the board's rotation depends on the focal; exit 5), never the 257 px."""
+    from ibvsplan.errors import EstimationError
     from ibvsplan.io.images import read_gray
     from ibvsplan.pipeline import estimate_geometry
 
     d = shared_data / "visp_franka_eye_in_hand"
     if not d.is_dir():
         pytest.skip("visp_franka_eye_in_hand absent")
-    geom, rep = estimate_geometry(read_gray(d / "franka_image-2.png"), read_gray(d / "franka_image-3.png"))
-    assert rep["model"] == "homography"
-    assert rep["method"] == "coarse-guess"
-    assert any("coarse guess" in w for w in rep["warnings"])
+    with pytest.raises(EstimationError) as ei:
+        estimate_geometry(read_gray(d / "franka_image-2.png"), read_gray(d / "franka_image-3.png"))
+    assert "focal is not observable" in ei.value.what and "coarse guess 768 px" in ei.value.what
 
 
 def test_visp_json_camera_is_read(tmp_path, shared_data):
