@@ -61,6 +61,10 @@ def t_dir_err(g, t_gt):
 def reason(exc: IbvsplanError) -> str:
     """A short class for a refusal (the table counts them)."""
     w = exc.what
+    if "focal is not observable" in w:
+        return "rotation depends on the guessed focal"
+    if "folds of the inliers give no model" in w:
+        return "a fold gives no model"
     if "compete" in w or "support two different motions" in w:
         return "competing motions"
     if "do not move" in w:
@@ -261,12 +265,17 @@ def synthetic() -> list[str]:
                 cam = CameraModel(p.K, p.dist, p.image_size, "gt") if calib == "file" else None
                 if cam is None and dist is not None:
                     continue
-                g, r = estimate_geometry(p.img0, p.img1, camera=cam, points="all")
+                label = f"{scene} / {motion}" + ("" if dist is None else " + issue-8 lens (f 535, D -0.169, -0.112)" if dist is ISSUE_LENS
+                                                 else " + distortion")
+                try:
+                    g, r = estimate_geometry(p.img0, p.img1, camera=cam, points="all")
+                except IbvsplanError as exc:   # e.g. a coarse-guess focal the rotation depends on
+                    out.append(f"| {label} | {'file' if cam is not None else 'none'} | refused (exit {exc.exit_code}): "
+                               f"{reason(exc)} | - ({p.K[0, 0]:.1f}) | - | - | - |")
+                    continue
                 z = p.true_depth0(g.p0_px)
                 ratio = g.Z0_rel / z
                 de = float(np.median(np.abs(ratio / np.median(ratio) - 1))) * 100
-                label = f"{scene} / {motion}" + ("" if dist is None else " + issue-8 lens (f 535, D -0.169, -0.112)" if dist is ISSUE_LENS
-                                                 else " + distortion")
                 out.append(f"| {label} | {r.get('method', r['focal_source'])} | {r['model']} | {r['focal_px']:.1f} ({p.K[0, 0]:.1f}) | "
                            f"{rerr(R_est(g), p.R_0_from_1):.3f} | {fmt(t_dir_err(g, p.t_0_from_1), 3)} | {de:.3f} |")
     out += ["", "| scene / motion | features | points | GT rotation deg | rot err deg | t-dir err deg | rule |", "|---|---|---|---|---|---|---|"]
