@@ -136,14 +136,10 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
             from ibvsplan.core.kinematics import with_normalized
 
             p = with_normalized(p, K)  # of the undistorted pixels, before any re-distortion below
-        out = p
-        if (geom.meta or {}).get("pixels") == "undistorted":
-            # planned in undistorted pixels: written (and its clearance reported) in raw pixels unless asked otherwise
-            from ibvsplan import pipeline
+        from ibvsplan.pipeline import plan_to_output_pixels
 
-            to_output = getattr(pipeline, "plan_to_output_pixels", None)
-            if to_output is not None:
-                out = to_output(p, geom)
+        # planned in undistorted pixels: written (and its clearance reported) in raw pixels unless asked otherwise
+        out = plan_to_output_pixels(p, geom)
         write_plan(out, output)
         if camera_path:
             from ibvsplan.io.camera_path_file import write_camera_path

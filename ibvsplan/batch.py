@@ -286,9 +286,7 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
                                   "batch_inliers": inliers})
 
     planned = p
-    to_output = getattr(pipeline, "plan_to_output_pixels", None)  # raw (re-distorted) pixels, as `ibvsplan plan`
-    if to_output is not None:
-        p = to_output(p, geometry)
+    p = pipeline.plan_to_output_pixels(p, geometry)  # raw (re-distorted) pixels, as `ibvsplan plan`
     outs = outputs_for(bag, out_dir, write_bag, camera_path)
     write_plan(p, outs[0])
     if camera_path:
@@ -344,11 +342,11 @@ def _run_task(task: tuple) -> dict[str, Any]:
 
     A failed bag writes nothing and removes nothing: outputs of an earlier run stay in place.
     """
-    bag, out_dir, input_opts, plan_opts, worker, write_bag, extras = task
+    bag, out_dir, input_opts, plan_opts, worker, outputs = task
     row: dict[str, Any] = {"bag": bag, "status": "ok"}
     fn = worker or process_bag
     # the optional outputs are passed only when asked for: a custom worker need not know them
-    kwargs = {k: True for k, v in {"write_bag": write_bag, **extras}.items() if v}
+    kwargs = {k: True for k, v in outputs.items() if v}
     try:
         row.update(fn(bag, out_dir, input_opts, plan_opts, **kwargs) or {})
     except IbvsplanError as exc:
@@ -756,8 +754,8 @@ def run_batch(
         else:
             todo.append(b)
 
-    extras = {"normalized": normalized, "camera_path": camera_path}
-    tasks = [(b, str(out), input_opts, plan_opts, worker, write_bag, extras) for b in todo]
+    outputs = {"write_bag": write_bag, "normalized": normalized, "camera_path": camera_path}
+    tasks = [(b, str(out), input_opts, plan_opts, worker, outputs) for b in todo]
     done: set[str] = set()
 
     def _take(row: dict[str, Any]) -> bool:

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .twoview import rotation_angle_deg
+
 __all__ = ["FocalEstimate", "self_calibrate_focal", "F_BOUNDS", "COARSE_FOCAL_FACTOR", "Calibration", "calibrate",
            "check_focal_against_G", "coarse_guess",
            "prior_camera", "FOCAL_CHECK_TOL", "CALIBRATION_METHODS", "FocalSensitivity", "focal_sensitivity",
@@ -92,7 +94,7 @@ def self_calibrate_focal(p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple
     if not np.isfinite(f) or not (lo <= f <= hi):
         return FocalEstimate(None, f"focal estimate {f:.0f} px outside the plausible range [{lo:.0f}, {hi:.0f}] px", cfg, ninl)
     R = g.cam2_from_cam1.rotation.matrix()
-    ang = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+    ang = rotation_angle_deg(R)
     if ang < MIN_ROTATION_DEG:
         return FocalEstimate(None, f"rotation between the views ({ang:.2f} deg) too small to determine f", cfg, ninl)
     # Consistency: E with this f must explain most of the F inliers (a wrong f does not).
@@ -446,7 +448,7 @@ def focal_sensitivity(model, p0_px: np.ndarray, p1_px: np.ndarray, K_guess: np.n
         R = _refit_rotation(model.model, p0, p1, H, K, choice, ransac_px)
         Rs.append(R)
         Gs.append(None if R is None else T @ K @ R @ np.linalg.inv(K) @ np.linalg.inv(T))   # det 1 (R is a rotation)
-    theta = np.array([np.nan if R is None else _angle_deg(R) for R in Rs])
+    theta = np.array([np.nan if R is None else rotation_angle_deg(R) for R in Rs])
     gi = int(np.argmin(np.abs(focals - f_guess)))
     G0 = Gs[gi]
     gdiff = np.array([np.nan if G is None or G0 is None else np.linalg.norm(G - G0) / np.linalg.norm(G0) for G in Gs])
@@ -454,10 +456,8 @@ def focal_sensitivity(model, p0_px: np.ndarray, p1_px: np.ndarray, K_guess: np.n
     if len(ok) < 2:
         return FocalSensitivity(tuple(focals), tuple(theta), tuple(gdiff), None, "not-applicable",
                                 "the model could not be re-fitted with the other focals", f_guess)
-    spread = max(_angle_deg(a.T @ b) for i, a in enumerate(ok) for b in ok[i + 1:])
+    spread = max(rotation_angle_deg(a.T @ b) for i, a in enumerate(ok) for b in ok[i + 1:])
     verdict = "independent" if spread <= FOCAL_SENSITIVITY_MAX_DEG else "dependent"
     return FocalSensitivity(tuple(focals), tuple(theta), tuple(gdiff), float(spread), verdict, "", f_guess)
 
 
-def _angle_deg(R: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))

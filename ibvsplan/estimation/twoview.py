@@ -321,7 +321,7 @@ def _rotation_result(H, K, R, p0, p1, inl, nE, nH, warnings):
     res = np.linalg.norm(_transfer(G, p1[idx]) - p0[idx], axis=1)
     Ki = np.linalg.inv(K)
     Rr = R if R is not None else _polar(Ki @ G @ K)
-    theta = float(np.degrees(np.arccos(np.clip((np.trace(G) - 1) / 2, -1, 1))))
+    theta = rotation_angle_deg(G)  # trace G = trace R: the same angle
     return TwoViewResult(model="rotation", R_0_from_1=Rr, t_0_from_1=np.zeros(3), G_0_from_1=G, g_0_from_1=np.zeros(3),
                          inliers=idx, Z0_rel=Z0 * s, Z1_rel=Z1 * s, residual_px=res, theta_deg=theta,
                          num_inliers_E=nE, num_inliers_H=nH, warnings=list(warnings))

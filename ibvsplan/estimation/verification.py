@@ -33,6 +33,7 @@ import numpy as np
 
 from ..errors import EstimationError
 from .evidence import MAX_LOG10_NFA, SAMPLE_SIZE, alpha_epipolar, alpha_transfer, log10_nfa
+from .twoview import rotation_angle_deg
 
 __all__ = ["Verification", "verify", "neighbour_disagreement", "rotation_spread_deg", "fold_spread", "FoldSpread",
            "TRANSLATION_SPREAD_WARN_DEG", "MAX_ROTATION_SPREAD_DEG", "MIN_INLIERS", "MIN_INLIER_RATIO", "MIN_SPREAD",
@@ -186,7 +187,7 @@ def fold_spread(model, p0_px: np.ndarray, p1_px: np.ndarray, refit) -> FoldSprea
         if m.R_0_from_1 is None:
             return None
         R = model.R_0_from_1.T @ m.R_0_from_1
-        rot = max(rot, float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)))))
+        rot = max(rot, rotation_angle_deg(R))
         t = m.t_0_from_1
         if t_ref is not None and t is not None and np.linalg.norm(t) > 0:
             c = float(np.clip(t_ref @ (t / np.linalg.norm(t)), -1.0, 1.0))
