@@ -104,11 +104,9 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
         if need and geometry_path is None and len(inputs) == 2 and kfree and input_opts.get("camera") is None \
                 and input_opts.get("focal") is None:
             # a calibration-free route on images without --camera/--focal has no K at all: refuse before the work
-            from types import SimpleNamespace
-
             from ibvsplan.core.kinematics import known_K
 
-            known_K(SimpleNamespace(K=None, meta={}), need)
+            known_K(None, need)  # no camera
         if geometry_path is not None:
             from ibvsplan.io.geometry_file import load_geometry
 

@@ -27,6 +27,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .core.pixels import plan_to_output_pixels  # moved to core/pixels.py: re-exported for one release
 from .errors import EstimationError, InputError
 from .types import FOV, Geometry
 
@@ -424,15 +425,9 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
     zeta = "depths Z0, Z1 and g share one unknown scale zeta, fixed so that the median Z0 of the inliers is 1"
     if model.depths == "unobservable":
         zeta = "g = 0 (no observable translation): the depths are unobservable (Z1 = 1) and the image paths do not depend on them"
-    meta = {
-        "pixels": rep.pixels,
-        "output_pixels": rep.output_pixels,
-        "camera": cam.as_dict() if K_known else None,
-        "zeta_note": zeta,
-        "estimation": file_report,
-    }
     geom = Geometry(p0_px=P0, p1_px=P1, Z0_rel=Z0, Z1_rel=Z1, G_0_from_1=model.G_0_from_1, g_0_from_1=model.g_0_from_1,
-                    image_size=size, fov=fov, ids=tuple(corr.ids[i] for i in kept), K=cam.K if K_known else None, meta=meta)
+                    image_size=size, fov=fov, ids=tuple(corr.ids[i] for i in kept), camera=cam if K_known else None,
+                    pixels=rep.pixels, output_pixels=rep.output_pixels, meta={"zeta_note": zeta, "estimation": file_report})
     return geom, report
 
 
@@ -471,50 +466,6 @@ def _route_record(checks: dict, extra: dict, keys) -> dict:
     d = {k: extra[k] for k in keys if k in extra} if keys is not None else dict(extra)
     d.update(checks)
     return _rounded(d)
-
-
-def plan_to_output_pixels(plan, geometry: Geometry):
-    """The plan in the pixels it is to be written in (``geometry.meta['output_pixels']``).
-
-    A geometry in raw pixels: ``plan`` unchanged.  Undistorted pixels with ``output_pixels: undistorted``:
-    unchanged but for ``info['pixels']``.  Undistorted with raw output (the default with lens distortion):
-    ``p_px`` re-distorted with ``meta['camera']`` (what the controller measures), ``fov_full`` the raw sensor
-    and ``fov`` the raw sensor after the margins (relaxed to the end points as the planner does), so that
-    ``visible`` and ``min_clearance_px`` are raw-pixel numbers; the undistorted planning rectangles are kept
-    in ``info['fov_undistorted']`` / ``info['fov_full_undistorted']``.  ``info['pixels']`` says which pixels
-    the result holds.  Its velocities (and accelerations) are those of the written pixels
-    (:func:`ibvsplan.core.kinematics.remap_pixels`, chain rule through the distortion); normalised coordinates
-    stay those of the undistorted pixels.  Needs no cv2 (numpy lens model, :mod:`ibvsplan.core.lens`)."""
-    import dataclasses
-
-    from .core.lens import Lens
-    from .core.planner import raw_fovs
-
-    meta = geometry.meta or {}
-    if meta.get("pixels") != "undistorted" or plan.info.get("pixels") is not None:
-        return plan
-    info = dict(plan.info)
-    lens = Lens.for_raw_output(geometry)
-    if lens is None:  # undistorted output asked for (or no distortion): the planning pixels are written
-        info["pixels"] = info["fov_pixels"] = "undistorted"
-        return dataclasses.replace(plan, info=info)
-    full, fov = raw_fovs(lens, plan.margins, plan.fov)
-    info["pixels"] = info["fov_pixels"] = "raw"
-    info["pixels_note"] = ("u, v re-distorted with meta camera K and dist (what the camera measures); fov, visible and "
-                           "clearance in the same raw pixels; G, g and the planning in undistorted pixels")
-    info["fov_undistorted"] = plan.fov.as_dict()
-    info["fov_full_undistorted"] = plan.fov_full.as_dict()
-    info["margins_effective"] = {"left": fov.u_min - full.u_min, "right": full.u_max - fov.u_max,
-                                 "top": fov.v_min - full.v_min, "bottom": full.v_max - fov.v_max}
-    from .core.kinematics import remap_pixels
-
-    # the rates follow the written (raw) pixels by the chain rule through the distortion
-    out = remap_pixels(plan, lens.distort_px, fov=fov, fov_full=full, info=info)
-    if plan.visible and not out.visible:  # only where end points forced the planning rectangle past the sensor
-        out = dataclasses.replace(out, warnings=tuple(out.warnings) + (
-            f"plan is not visible in raw pixels: it comes {-out.min_clearance_px:.2f} px too close to the border "
-            "(the undistorted planning rectangle was enlarged past the sensor to contain the end points)",))
-    return out
 
 
 def _bag_kwargs(options: dict) -> dict:

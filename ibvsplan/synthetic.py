@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .types import FOV, Geometry, Margins
+from .types import FOV, Camera, Geometry, Margins
 
 __all__ = [
     "Scene",
@@ -164,7 +164,7 @@ class Scene(TwoPoses):
             g_0_from_1=zeta * g,
             image_size=self.image_size,
             fov=self.fov,
-            K=self.K,
+            camera=Camera(self.K),  # a bare K (the file keeps only K)
             meta={"source": f"synthetic:{self.name}", "zeta": float(zeta)},
         )
 

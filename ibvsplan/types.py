@@ -1,4 +1,4 @@
-"""Data contracts shared by every stage: field of view, two-view geometry, plan.
+"""Data contracts shared by every stage: field of view, camera, two-view geometry, plan.
 
 Conventions (see the README's conventions table):
 
@@ -14,18 +14,27 @@ Conventions (see the README's conventions table):
 
 All dataclasses are frozen, hold float64 numpy arrays made read-only, and
 validate shape and finiteness on construction (raising ``GeometryError``).
+
+Imports: numpy, :mod:`ibvsplan.errors` and two leaf modules of the core that import nothing else of
+ibvsplan (:mod:`ibvsplan.core.lens`: the distortion math of :class:`Camera`; :mod:`ibvsplan.core.sampling`:
+:meth:`Plan.sample`), so no import runs back up from here.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import warnings
 from dataclasses import InitVar, dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .core import lens as _lens
+from .core.sampling import PlanSample, sample_plan
 from .errors import GeometryError
 
-__all__ = ["FOV", "Margins", "Geometry", "Plan", "as_array"]
+__all__ = ["FOV", "Margins", "Camera", "Geometry", "Plan", "as_array", "PIXELS"]
 
 
 def as_array(x: Any, shape: tuple[int | None, ...], name: str, *, where: str | None = None,
@@ -173,6 +182,195 @@ class Margins:
         return {"left": float(self.left), "right": float(self.right), "top": float(self.top), "bottom": float(self.bottom)}
 
 
+#: the pixels a geometry is in, and those its plans are written in
+PIXELS = ("raw", "undistorted")
+
+
+@dataclass(frozen=True)
+class Camera:
+    """The camera: pinhole intrinsics with optional lens distortion (OpenCV's model, in numpy).
+
+    The one camera type of ibvsplan: calibration files, a bag's CameraInfo, ``--focal`` /
+    ``--principal-point``, the self-calibration and the coarse guess all give one, and a
+    :class:`Geometry` carries one (``Geometry.camera``).  Pixels follow OpenCV (centre of the top-left
+    pixel = (0, 0)); *raw* pixels are what the camera measures, *ideal* (undistorted) pixels the pinhole
+    pixels with the same K.
+
+    Attributes
+    ----------
+    K : (3, 3) float64, read-only
+        Intrinsics ``[[fx, s, cx], [0, fy, cy], [0, 0, 1]]`` (divided by K[2, 2] on construction), fx, fy > 0.
+    dist : (n,) float64 or None
+        Distortion coefficients in OpenCV order (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1..s4[, tau_x, tau_y]]]]),
+        n in 4, 5, 8, 12, 14; None without distortion (all-zero coefficients become None).
+    image_size : (width, height) px or None (unknown)
+    source : where it came from: ``"file:PATH"``, ``"bag:TOPIC"``, ``"option:--focal"``,
+        ``"self-calibration"``, ``"coarse-guess"`` (a guessed focal: not good enough for normalised
+        coordinates or camera poses, :func:`ibvsplan.core.kinematics.known_K`), ``"unknown"`` (a bare K).
+
+    Errors are GeometryError (a camera inside a geometry); the estimation's
+    :class:`ibvsplan.estimation.camera.CameraModel` (the same type) raises InputError instead.
+    """
+
+    K: np.ndarray
+    dist: np.ndarray | None = None
+    image_size: tuple[int, int] | None = None
+    source: str = "unknown"
+
+    def __post_init__(self) -> None:
+        try:
+            K = np.array(self.K, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise GeometryError("camera matrix is not numeric") from None
+        if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+            raise GeometryError(f"camera matrix must be a finite 3x3 matrix, got shape {K.shape}")
+        if K[0, 0] <= 0 or K[1, 1] <= 0:
+            raise GeometryError(f"camera matrix has non-positive focal length ({K[0, 0]:g}, {K[1, 1]:g})")
+        if abs(K[2, 2]) < 1e-12:
+            raise GeometryError("camera matrix has K[2,2] = 0")
+        K = K / K[2, 2]
+        K.setflags(write=False)
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "dist", _distortion(self.dist))
+        if self.image_size is not None:
+            try:
+                w, h = (int(v) for v in self.image_size)
+            except (TypeError, ValueError):
+                raise GeometryError(f"camera image_size {self.image_size!r} must be two integers [width, height]") from None
+            object.__setattr__(self, "image_size", (w, h))
+        object.__setattr__(self, "source", str(self.source))
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], K: Any = None) -> "Camera":
+        """The camera of a mapping ``{K, dist, image_size, source}`` (:meth:`as_dict`; the ``camera`` record of
+        a geometry file); ``K`` is used when the mapping has none.  GeometryError when it is malformed."""
+        if not isinstance(d, Mapping):
+            raise GeometryError("camera must be a mapping with K, dist, image_size",
+                                hint="K (3x3), dist (OpenCV order or null), image_size [width, height]")
+        K = d.get("K", K)
+        if K is None:
+            raise GeometryError("camera has no K", hint="K (3x3), dist (OpenCV order or null), image_size [width, height]")
+        size = d.get("image_size")
+        return cls(K=K, dist=d.get("dist"), image_size=tuple(size) if size else None, source=d.get("source", "unknown"))
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def fx(self) -> float:
+        return float(self.K[0, 0])
+
+    @property
+    def fy(self) -> float:
+        return float(self.K[1, 1])
+
+    @property
+    def cx(self) -> float:
+        return float(self.K[0, 2])
+
+    @property
+    def cy(self) -> float:
+        return float(self.K[1, 2])
+
+    @property
+    def has_distortion(self) -> bool:
+        return self.dist is not None
+
+    @property
+    def sensor_fov(self) -> "FOV":
+        """The raw sensor: pixel centres 0 .. W-1, 0 .. H-1 (GeometryError without an image size)."""
+        if self.image_size is None:
+            raise GeometryError("the camera has no image size", hint="give image_size [width, height]")
+        return FOV.from_image_size(*self.image_size)
+
+    def with_K(self, K: np.ndarray, source: str | None = None) -> "Camera":
+        """The same camera (distortion, image size) with intrinsics ``K`` (and ``source``)."""
+        return dataclasses.replace(self, K=K, source=source or self.source)
+
+    def scaled_to(self, image_size: tuple[int, int]) -> "Camera":
+        """The same camera for an image resized to ``image_size`` (calibration made at another resolution)."""
+        if self.image_size is None or tuple(image_size) == tuple(self.image_size):
+            return dataclasses.replace(self, image_size=tuple(image_size))
+        sx = image_size[0] / self.image_size[0]
+        sy = image_size[1] / self.image_size[1]
+        S = np.array([[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5], [0, 0, 1.0]])
+        return dataclasses.replace(self, K=S @ self.K, image_size=tuple(image_size),
+                                   source=self.source + f" (scaled {sx:.4g}x{sy:.4g})")
+
+    def as_dict(self) -> dict[str, Any]:
+        """``{K, source, dist, image_size}`` (lists; image_size only when known): the geometry file's record."""
+        d: dict[str, Any] = {"K": self.K.tolist(), "source": self.source}
+        d["dist"] = None if self.dist is None else self.dist.tolist()
+        if self.image_size is not None:
+            d["image_size"] = list(self.image_size)
+        return d
+
+    # ------------------------------------------------------------------ points (numpy: core/lens.py)
+    def normalize(self, p_px: np.ndarray) -> np.ndarray:
+        """Ideal pixels (..., 2) -> normalised image coordinates K^-1 [u, v, 1] (..., 2) (no distortion handling)."""
+        return _lens.normalize_px(self.K, p_px)
+
+    def to_px(self, xy: np.ndarray) -> np.ndarray:
+        """Normalised image coordinates (..., 2) -> ideal pixels (..., 2)."""
+        return _lens.to_px(self.K, np.asarray(xy, dtype=np.float64))
+
+    def distort_px(self, p_px: np.ndarray) -> np.ndarray:
+        """Ideal pinhole pixels (..., 2) -> raw (distorted) pixels (a copy without distortion)."""
+        p = np.asarray(p_px, dtype=np.float64)
+        if self.dist is None or p.size == 0:
+            return p.copy()
+        return _lens.distort_px(self.K, self.dist, p)
+
+    def undistort_px(self, p_px: np.ndarray) -> np.ndarray:
+        """Raw (distorted) pixels (n, 2) -> ideal pinhole pixels (n, 2) (a copy without distortion).
+
+        Rows the lens model cannot invert (beyond a fold of the polynomial: imaged by no ray of the model)
+        are NaN; callers drop them (``np.isfinite(p).all(1)``)."""
+        p = np.asarray(p_px, dtype=np.float64).reshape(-1, 2)
+        if self.dist is None or p.size == 0:
+            return p.copy()
+        return _lens.undistort_px(self.K, self.dist, p)[0]
+
+    def on_valid_sheet(self, p_px: np.ndarray) -> np.ndarray:
+        """(n,) True for ideal pixels (n, 2) on the one-to-one part of the lens model (not beyond a fold)."""
+        p = np.asarray(p_px, dtype=np.float64).reshape(-1, 2)
+        if self.dist is None:
+            return np.ones(p.shape[0], bool)
+        return _lens.on_valid_sheet_px(self.K, self.dist, p)
+
+    def ideal_fov(self, raw: "FOV | None" = None) -> "FOV":
+        """Largest axis-aligned ideal rectangle whose re-distortion lies inside the raw rectangle ``raw``
+        (default: the sensor), on the valid sheet of the model (:func:`ibvsplan.core.lens.ideal_rect`);
+        ``raw`` itself without distortion.  GeometryError if there is none."""
+        raw = self.sensor_fov if raw is None else raw
+        if self.dist is None:
+            return raw
+        return FOV(*_lens.ideal_rect(self.K, self.dist, raw.as_tuple()))
+
+    def undistorted_fov(self) -> tuple[float, float, float, float] | None:
+        """:meth:`ideal_fov` of the sensor as (u_min, u_max, v_min, v_max), or None without distortion or
+        image size."""
+        if self.dist is None or self.image_size is None:
+            return None
+        return self.ideal_fov().as_tuple()
+
+
+def _distortion(dist: Any) -> np.ndarray | None:
+    """Distortion coefficients as a read-only (n,) array, n in 4, 5, 8, 12, 14; None for none or all zero."""
+    if dist is None:
+        return None
+    try:
+        d = np.array(dist, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise GeometryError("distortion coefficients are not numeric") from None
+    if not np.all(np.isfinite(d)):
+        raise GeometryError("distortion coefficients contain NaN or inf")
+    if d.size not in _lens.N_COEFFS and d.size != 0:
+        raise GeometryError(f"{d.size} distortion coefficients (OpenCV takes 4, 5, 8, 12 or 14)")
+    if d.size == 0 or not np.any(d):
+        return None
+    d.setflags(write=False)
+    return d
+
+
 @dataclass(frozen=True)
 class Geometry:
     """What the planner needs: matched points, depths up to zeta, G and g (paper eq. 3).
@@ -190,9 +388,19 @@ class Geometry:
     image_size : (width, height) in pixels.
     fov : optional explicit FOV (px); default is the whole image.
     ids : optional stable point ids (str), one per point, kept in every output.
-    K : optional (3, 3) intrinsics, metadata only (the planner never uses it;
-        demo/simulate/render use it to show the camera path).
-    meta : free-form extra keys from the file (estimation report, sources, ...).
+    camera : optional :class:`Camera` (K, lens distortion, image size, source).  The planner uses it only
+        for a geometry in undistorted pixels written in raw pixels (it re-distorts); K gives normalised
+        coordinates and camera poses (``--normalized``, ``--camera-path``, demo/simulate/render), unless
+        ``camera.source`` is ``"coarse-guess"``.
+    pixels : ``"raw"`` | ``"undistorted"``: the pixels p0, p1 and fov are in (undistorted: the matched
+        points were undistorted with ``camera``, so that G = K R K^-1 holds), or None (not stated: raw).
+    output_pixels : ``"raw"`` | ``"undistorted"``: the pixels plans are written in (default raw: what the
+        controller measures; only differs from ``pixels`` for an undistorted geometry), or None (not stated).
+    meta : free-form extra keys from the file that no code reads (estimation report, notes, sources, ...).
+
+    ``K`` (read-only property) is ``camera.K`` (or None).  ``Geometry(K=...)`` still works for one release
+    (DeprecationWarning): it gives ``camera=Camera(K)`` (``K=None``: no camera; with ``camera`` too: that
+    camera with this K), also through ``dataclasses.replace``.
     """
 
     p0_px: np.ndarray
@@ -204,7 +412,9 @@ class Geometry:
     image_size: tuple[int, int]
     fov: FOV | None = None
     ids: tuple[str, ...] | None = None
-    K: np.ndarray | None = None
+    camera: Camera | None = None
+    pixels: str | None = None
+    output_pixels: str | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -248,9 +458,34 @@ class Geometry:
             if len(set(ids)) != m:
                 raise GeometryError("ids must be unique")
             set_("ids", ids)
-        if self.K is not None:
-            set_("K", as_array(self.K, (3, 3), "K"))
         set_("meta", dict(self.meta))
+        self._lens_fields()
+
+    def _lens_fields(self) -> None:
+        """Check ``camera``, ``pixels``, ``output_pixels``; take them from ``meta`` where an older caller put
+        them there (DeprecationWarning)."""
+        moved = [k for k in ("pixels", "output_pixels", "camera") if k in self.meta]
+        if moved:
+            warnings.warn(f"Geometry meta key(s) {', '.join(moved)} are typed fields now: give Geometry(pixels=..., "
+                          "output_pixels=..., camera=Camera(...))", DeprecationWarning, stacklevel=5)
+            meta = dict(self.meta)
+            for k in moved:
+                v = meta.pop(k)
+                if getattr(self, k) is not None:
+                    raise GeometryError(f"{k} is given twice (as a field and in meta)")
+                object.__setattr__(self, k, Camera.from_dict(v, self.K) if k == "camera" and v is not None else v)
+            object.__setattr__(self, "meta", meta)
+        if self.camera is not None and not isinstance(self.camera, Camera):
+            raise GeometryError(f"camera must be a Camera, got {type(self.camera).__name__}")
+        for k in ("pixels", "output_pixels"):
+            v = getattr(self, k)
+            if v is not None and v not in PIXELS:
+                raise GeometryError(f"{k} is {v!r}, expected one of {', '.join(PIXELS)}")
+
+    @property
+    def K(self) -> np.ndarray | None:
+        """The intrinsics (3, 3) of ``camera`` (K[2, 2] = 1), or None without a camera."""
+        return None if self.camera is None else self.camera.K
 
     @property
     def m(self) -> int:
@@ -266,6 +501,26 @@ class Geometry:
     def point_ids(self) -> tuple[str, ...]:
         """Stable ids, defaulting to the input order ``"0" .. "m-1"``."""
         return self.ids if self.ids is not None else tuple(str(i) for i in range(self.m))
+
+
+_NO_K = object()
+
+
+def _deprecated_K(init):
+    """``Geometry(K=...)``, kept for one release: the camera with that K (see :class:`Geometry`)."""
+
+    @functools.wraps(init)
+    def __init__(self, *args: Any, K: Any = _NO_K, **kwargs: Any) -> None:
+        if K is not _NO_K:
+            warnings.warn("Geometry(K=...) is deprecated: give camera=Camera(K)", DeprecationWarning, stacklevel=2)
+            cam = kwargs.get("camera")
+            kwargs["camera"] = None if K is None else Camera(K) if cam is None else cam.with_K(K)
+        init(self, *args, **kwargs)
+
+    return __init__
+
+
+Geometry.__init__ = _deprecated_K(Geometry.__init__)  # type: ignore[method-assign]
 
 
 @dataclass(frozen=True)
@@ -364,17 +619,15 @@ class Plan:
         """True when the plan carries exact velocities (``p_dot_px``, ``Z_dot_rel``)."""
         return self.p_dot_px is not None and self.Z_dot_rel is not None
 
-    def sample(self, t: Any, *, duration_s: float | None = None) -> "Any":
-        """s*(t), its rate and Z at any times: a :class:`ibvsplan.core.kinematics.PlanSample`.
+    def sample(self, t: Any, *, duration_s: float | None = None) -> PlanSample:
+        """s*(t), its rate and Z at any times: a :class:`ibvsplan.core.sampling.PlanSample`.
 
         ``t`` (scalar or (N,)): seconds when the plan has a duration (``t_s``), else tau in [0, 1]; with
         ``duration_s`` an untimed plan is timed by the quintic law over that many seconds (t in seconds).
         Exact at the plan's own samples (positions and rates); in between, the piecewise cubic Hermite
         interpolant of the positions and exact rates (C^1, error O(h^4)).  Outside the range: the end
-        value with zero rate.  Vectorised over t, numpy only.
+        value with zero rate.  Vectorised over t, numpy only (:func:`ibvsplan.core.sampling.sample_plan`).
         """
-        from .core.kinematics import sample_plan
-
         return sample_plan(self, t, duration_s=duration_s)
 
     @property

@@ -18,6 +18,7 @@ from ibvsplan.io.bag_writer import (PLAN_MSG, PLAN_MSGTYPE, TRAJECTORY_TOPIC, re
 from ibvsplan.io.camera_path_file import read_camera_path, write_camera_path
 from ibvsplan.io.geometry_file import save_geometry
 from ibvsplan.synthetic import axis_angle_from_rotation, paper_replica, project, random_scene, rotation_from_axis_angle
+from ibvsplan.types import Camera
 
 REPO = Path(__file__).resolve().parents[1]
 MSG_FILE = REPO / "ros" / "ibvsplan_msgs" / "msg" / "ImagePointPlan.msg"
@@ -200,7 +201,7 @@ def test_cli_plan_writes_every_controller_output(tmp_path):
 
 @pytest.mark.parametrize("option", [["--normalized"], ["--camera-path", "cam.tum"]])
 def test_cli_refuses_outputs_that_need_K_without_K(tmp_path, option):
-    g = dataclasses.replace(paper_replica().geometry(), K=None)
+    g = dataclasses.replace(paper_replica().geometry(), camera=None)
     save_geometry(g, tmp_path / "g.yaml")
     opt = [o if o != "cam.tum" else str(tmp_path / o) for o in option]
     r = _cli(["plan", "--geometry", str(tmp_path / "g.yaml"), *opt, "-o", str(tmp_path / "p.csv")])
@@ -210,7 +211,8 @@ def test_cli_refuses_outputs_that_need_K_without_K(tmp_path, option):
     assert f"]: {option[0]} needs the camera intrinsics K" in lines[0]
     assert not (tmp_path / "p.csv").exists() and not (tmp_path / "cam.tum").exists()
     # a K that is only the estimation's coarse guess is no K either
-    g2 = dataclasses.replace(paper_replica().geometry(), meta={"estimation": {"focal_source": "coarse-guess"}})
+    replica = paper_replica()
+    g2 = dataclasses.replace(replica.geometry(), camera=Camera(replica.K, image_size=replica.image_size, source="coarse-guess"))
     save_geometry(g2, tmp_path / "g2.yaml")
     r = _cli(["plan", "--geometry", str(tmp_path / "g2.yaml"), *opt, "-o", str(tmp_path / "p.csv")])
     assert r.exit_code == 3 and "coarse guess" in r.output and not (tmp_path / "p.csv").exists()

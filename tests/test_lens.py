@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import yaml
 
-from ibvsplan.core.lens import Lens, jacobian_det
+from ibvsplan.core.lens import jacobian_det
 from ibvsplan.estimation.camera import CameraModel
-from ibvsplan.types import FOV
+from ibvsplan.types import FOV, Camera
 
 CLI = [sys.executable, "-m", "ibvsplan.cli.main"]
 SIZE = (640, 480)
@@ -60,11 +60,12 @@ def test_numpy_model_matches_opencv(name):
     X = np.c_[rng.uniform(-0.6, 0.6, (400, 2)), np.ones(400)]
     ref, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), ISSUE_K, d)
     ideal = X[:, :2] @ ISSUE_K[:2, :2].T + ISSUE_K[:2, 2]
-    lens = Lens(ISSUE_K, d, SIZE)
+    lens = Camera(ISSUE_K, d, SIZE)
     assert np.abs(lens.distort_px(ideal) - ref.reshape(-1, 2)).max() < 1e-9
     # the inverse: every raw pixel of the sensor either undistorts exactly or is flagged (never a wrong point)
     raw = rng.uniform([0, 0], [SIZE[0] - 1, SIZE[1] - 1], (3000, 2))
-    und, ok = lens.undistort_px(raw)
+    und = lens.undistort_px(raw)
+    ok = np.isfinite(und).all(axis=1)  # rows without a valid inverse are NaN
     assert np.isnan(und[~ok]).all() and np.isfinite(und[ok]).all()
     assert np.abs(lens.distort_px(und[ok]) - raw[ok]).max() < ROUNDTRIP_TOL_PX
     assert (jacobian_det(lens.normalize(und[ok]), d) > 0).all()
@@ -76,15 +77,15 @@ def test_numpy_model_matches_opencv(name):
     assert np.abs(cv[cv_ok] - und[cv_ok]).max() < CV2_AGREE_TOL_PX
     if name == "issue_plumb_bob":  # the sensor corners lie beyond the fold; the border midpoints do not
         corners = np.array([[0, 0], [639, 0], [0, 479], [639, 479]], float)
-        assert not lens.undistort_px(corners)[1].any()
-        assert lens.undistort_px(np.array([[0, 239.5], [319.5, 0]]))[1].all()
+        assert np.isnan(lens.undistort_px(corners)).all()
+        assert np.isfinite(lens.undistort_px(np.array([[0, 239.5], [319.5, 0]]))).all()
     else:
         assert ok.all()
 
 
 @pytest.mark.parametrize("name", sorted(MODELS))
 def test_ideal_fov_is_finite_inside_the_sensor_and_tight(name):
-    lens = Lens(ISSUE_K, MODELS[name], SIZE)
+    lens = Camera(ISSUE_K, MODELS[name], SIZE)
     for raw in (lens.sensor_fov, FOV(20, 619, 30, 459)):
         f = lens.ideal_fov(raw)
         assert np.isfinite(f.as_tuple()).all()
@@ -135,11 +136,11 @@ def _exact_matches(K, dist, motion="paper", n=300, seed=0):
     cMo_0, cMo_1 = look_at(e0, t0, roll_rad=np.radians(r0)), look_at(e1, t1, roll_rad=np.radians(r1))
     rng = np.random.default_rng(seed)
     X = np.c_[rng.uniform(-0.22, 0.22, n), rng.uniform(-0.17, 0.17, n), rng.uniform(-0.1, 0.1, n)]
-    lens = Lens(K, dist, SIZE)
+    lens = Camera(K, dist, SIZE)
     p0, _ = project(K, cMo_0, X)
     p1, _ = project(K, cMo_1, X)
     q0, q1 = lens.distort_px(p0), lens.distort_px(p1)
-    ok0, ok1 = lens.undistort_px(q0)[1], lens.undistort_px(q1)[1]
+    ok0, ok1 = np.isfinite(lens.undistort_px(q0)).all(1), np.isfinite(lens.undistort_px(q1)).all(1)
     keep = ok0 & ok1 & (raw_border_distance(q0) > 1) & (raw_border_distance(q1) > 1)
     return q0[keep], q1[keep]
 
@@ -319,14 +320,16 @@ def test_batch_summary_clearance_is_in_raw_pixels(tmp_path):
 
 
 @pytest.mark.parametrize("camera,needle", [
-    ({"K": [[1, 2], [3, 4]], "dist": [0.1, 0, 0, 0, 0]}, "lens K must be a finite 3x3"),
-    ({"dist": [0.1, 0.2, 0.3]}, "distortion must be 4, 5, 8, 12 or 14"),
-    ({"dist": ["a", 0, 0, 0, 0]}, "meta.camera is malformed"),
+    ({"K": [[1, 2], [3, 4]], "dist": [0.1, 0, 0, 0, 0]}, "camera matrix must be a finite 3x3 matrix"),
+    ({"dist": [0.1, 0.2, 0.3]}, "3 distortion coefficients (OpenCV takes 4, 5, 8, 12 or 14)"),
+    ({"dist": ["a", 0, 0, 0, 0]}, "distortion coefficients are not numeric"),
+    ({"K": [[500, 0, 320], [0, 500, 240], [0, 0, 1]]}, "K and camera.K differ"),
     ({"dist": [-5.0, 0, 0, 0, 0]}, "fold"),
-    (None, "meta.camera (K, dist, image_size) is missing"),
+    (None, "the camera (K, dist, image_size) is missing"),
 ])
 def test_bad_lens_in_a_geometry_file_is_one_error_line(tmp_path, camera, needle):
-    from ibvsplan.io.geometry_file import geometry_to_dict, save_geometry, geometry_from_dict
+    from ibvsplan.io.geometry_file import geometry_to_dict
+    from ibvsplan.io.yamlio import dump_yaml
     from ibvsplan.synthetic import paper_replica
 
     d = geometry_to_dict(paper_replica().geometry())
@@ -336,7 +339,7 @@ def test_bad_lens_in_a_geometry_file_is_one_error_line(tmp_path, camera, needle)
         cam.update(camera)
         d["camera"] = cam
     g = tmp_path / "g.yaml"
-    save_geometry(geometry_from_dict(d), g)
+    g.write_text(dump_yaml(d))  # a malformed camera is refused on loading: written here as a hand-edited file
     out = tmp_path / "p.csv"
     r = _run("plan", "--geometry", g, "-o", out)
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]

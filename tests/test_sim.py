@@ -192,7 +192,7 @@ def test_cli_simulate_bad_input(tmp_path, case):
     elif case == "no_k":
         import dataclasses
 
-        g = dataclasses.replace(random_scene(4).geometry(), K=None)
+        g = dataclasses.replace(random_scene(4).geometry(), camera=None)
         save_geometry(g, tmp_path / "g.yaml")
         args += ["--geometry", str(tmp_path / "g.yaml")]
     else:

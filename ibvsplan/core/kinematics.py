@@ -3,135 +3,31 @@
 Pure numpy (no I/O).  Conventions as in :mod:`ibvsplan.types`; "clock" = the variable of a plan's rates:
 t (seconds) when the plan has a duration, tau otherwise (:attr:`ibvsplan.types.Plan.clock`).
 
-* :func:`sample_plan` (``Plan.sample``): s*(t), ds*/dt and Z at any times, exact at the plan's samples,
-  cubic Hermite in between (the rates are exact derivatives, so the interpolant is C^1 and its error is
-  O(h^4), ~1e-7 px at 101 samples on the paper replica).
+* :func:`sample_plan` (``Plan.sample``; lives in :mod:`.sampling`, re-exported here): s*(t), ds*/dt and Z
+  at any times, exact at the plan's samples, cubic Hermite in between (the rates are exact derivatives, so
+  the interpolant is C^1 and its error is O(h^4), ~1e-7 px at 101 samples on the paper replica).
 * :func:`with_normalized`: ViSP's normalised coordinates ``[x, y, 1] = K^-1 [u, v, 1]`` of the undistorted
   (pinhole) pixels, and their rates ``K^-1 [u', v', 0]``.
 * :func:`remap_pixels`: the plan in other pixels ``q = f(p)`` (e.g. re-distorted raw pixels), rates by the
   chain rule ``q' = J_f p'``, ``q'' = J_f p'' + H_f[p', p']`` with directional central differences of f.
-* :func:`camera_poses`: the planned camera pose of every sample in frame 0 (translation up to zeta), from
-  eq. (3): ``C(tau) = K^-1 g(tau)``, ``R(tau) = K^-1 G(tau) K``.
+* :func:`camera_frames` / :func:`camera_poses`: the planned camera pose of every sample in frame 0
+  (translation up to zeta), from eq. (3): ``C(tau) = K^-1 g(tau)``, ``R(tau) = K^-1 G(tau) K``; the one
+  source of the TUM camera path and of the camera-path pictures (:mod:`ibvsplan.viz.figures`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import GeometryError
-from ..types import Plan
-from .timing import time_law
+from ..errors import GeometryError, InputError
+from ..types import Camera, Geometry, Plan
+from .sampling import PlanSample, hermite, sample_plan  # re-exported: Plan.sample's home is core/sampling.py
 
-__all__ = ["PlanSample", "sample_plan", "hermite", "with_normalized", "remap_pixels", "camera_poses",
-           "quaternions_from_rotations", "nearest_rotations", "known_K"]
-
-
-@dataclass(frozen=True)
-class PlanSample:
-    """A plan evaluated at N query times (leading axis N; dropped for a scalar query).
-
-    t : the query (seconds, or tau for an untimed plan sampled without ``duration_s``), clipped to the plan.
-    tau : (N,) the planning parameter at t.
-    p_px, p_dot_px : (N, m, 2) s*(t) in pixels and its rate along ``clock`` (px/s, or px per unit tau).
-    Z_rel, Z_dot_rel : (N, m) planned depth (up to zeta) and its rate.
-    xy_n, xy_dot_n : (N, m, 2) normalised coordinates and rates, when the plan has them (else None).
-    clock : ``"t"`` or ``"tau"``; exact_rates : False when the plan had no rates (read from an old file):
-        they are then second-order finite differences of the samples.
-    """
-
-    t: np.ndarray
-    tau: np.ndarray
-    p_px: np.ndarray
-    p_dot_px: np.ndarray
-    Z_rel: np.ndarray
-    Z_dot_rel: np.ndarray
-    clock: str
-    exact_rates: bool = True
-    xy_n: np.ndarray | None = None
-    xy_dot_n: np.ndarray | None = None
-
-
-def hermite(knots: np.ndarray, y: np.ndarray, dy: np.ndarray, xq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Piecewise cubic Hermite interpolation of values ``y`` (T, ...) with slopes ``dy`` on increasing
-    ``knots`` (T,) at ``xq`` (N,) (clipped to the knots): (value (N, ...), slope (N, ...)).
-
-    Exact at the knots (values and slopes, bit for bit)."""
-    knots = np.asarray(knots, dtype=np.float64)
-    x = np.clip(np.asarray(xq, dtype=np.float64), knots[0], knots[-1])
-    T = knots.shape[0]
-    j = np.clip(np.searchsorted(knots, x, side="right") - 1, 0, T - 2)
-    h = knots[j + 1] - knots[j]
-    s = (x - knots[j]) / h
-    shape = (-1,) + (1,) * (y.ndim - 1)
-    s = s.reshape(shape)
-    hh = h.reshape(shape)
-    u = 1.0 - s
-    h00, h10, h01, h11 = (1.0 + 2.0 * s) * u * u, s * u * u, s * s * (3.0 - 2.0 * s), s * s * (s - 1.0)
-    y0, y1, m0, m1 = y[j], y[j + 1], dy[j], dy[j + 1]
-    val = h00 * y0 + h01 * y1 + (h10 * hh) * m0 + (h11 * hh) * m1
-    d00, d10, d01, d11 = 6.0 * s * (s - 1.0), u * (1.0 - 3.0 * s), 6.0 * s * u, s * (3.0 * s - 2.0)
-    slope = (d00 * y0 + d01 * y1) / hh + d10 * m0 + d11 * m1
-    return val, slope
-
-
-def _rates_or_gradient(plan: Plan, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    if plan.has_rates:
-        return plan.p_dot_px, plan.Z_dot_rel, True
-    edge = 2 if plan.T >= 3 else 1
-    return (np.gradient(plan.p_px, knots, axis=0, edge_order=edge),
-            np.gradient(plan.Z_rel, knots, axis=0, edge_order=edge), False)
-
-
-def sample_plan(plan: Plan, t: Any, *, duration_s: float | None = None) -> PlanSample:
-    """``Plan.sample``: see :meth:`ibvsplan.types.Plan.sample`."""
-    q = np.asarray(t, dtype=np.float64)
-    scalar = q.ndim == 0
-    q = q.reshape(-1)
-    if not np.all(np.isfinite(q)):
-        raise GeometryError("sample times must be finite numbers")
-    chain = None
-    if plan.t_s is not None:
-        if duration_s is not None:
-            raise GeometryError(f"the plan is already timed ({float(plan.t_s[-1] - plan.t_s[0]):g} s)",
-                                hint="sample it in seconds without duration_s")
-        knots = plan.t_s
-        x = np.clip(q, knots[0], knots[-1])
-        tau = time_law(x - knots[0], float(knots[-1] - knots[0]))[0]
-        clock = "t"
-    else:
-        knots = plan.tau
-        if duration_s is not None:
-            if not (np.isfinite(duration_s) and duration_s > 0):
-                raise GeometryError(f"duration_s must be a positive number of seconds, got {duration_s!r}")
-            tq, r1, _ = time_law(q, float(duration_s))
-            x, tau, chain, clock = tq, tq, r1, "t"
-        else:
-            x = np.clip(q, 0.0, 1.0)
-            tau, clock = x, "tau"
-    dp, dZ, exact = _rates_or_gradient(plan, knots)
-    p, p_dot = hermite(knots, plan.p_px, dp, x)
-    Z, Z_dot = hermite(knots, plan.Z_rel, dZ, x)
-    xy = xy_dot = None
-    if plan.xy_n is not None:
-        dxy = plan.xy_dot_n if plan.xy_dot_n is not None else np.gradient(plan.xy_n, knots, axis=0)
-        xy, xy_dot = hermite(knots, plan.xy_n, dxy, x)
-    # outside the plan the reference holds still
-    outside = (q < knots[0]) | (q > knots[-1]) if chain is None else (q < 0.0) | (q > float(duration_s))
-    rates = [p_dot, Z_dot] + ([xy_dot] if xy_dot is not None else [])
-    for r in rates:
-        if chain is not None:
-            r *= chain.reshape((-1,) + (1,) * (r.ndim - 1))
-        if outside.any():
-            r[outside] = 0.0
-    out = dict(t=q, tau=np.asarray(tau, dtype=np.float64), p_px=p, p_dot_px=p_dot, Z_rel=Z, Z_dot_rel=Z_dot,
-               xy_n=xy, xy_dot_n=xy_dot)
-    if scalar:
-        out = {k: (v[0] if isinstance(v, np.ndarray) else v) for k, v in out.items()}
-    return PlanSample(clock=clock, exact_rates=exact, **out)
+__all__ = ["PlanSample", "sample_plan", "hermite", "with_normalized", "remap_pixels", "camera_frames",
+           "camera_poses", "quaternions_from_rotations", "nearest_rotations", "known_K"]
 
 
 def with_normalized(plan: Plan, K: np.ndarray) -> Plan:
@@ -224,33 +120,41 @@ def quaternions_from_rotations(R: np.ndarray) -> np.ndarray:
     return q
 
 
-def camera_poses(plan: Plan, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(C (T, 3), q (T, 4)): the planned camera of every sample in frame 0 (the initial camera): its
-    centre ``K^-1 g(tau)`` (up to the geometry's zeta) and orientation ``R_0_from_tau = K^-1 G(tau) K``
-    as a unit quaternion ``[qx, qy, qz, qw]`` (the nearest rotation: exact data gives a rotation)."""
+def camera_frames(plan: Plan, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(C (T, 3), R (T, 3, 3)): the planned camera of every sample in frame 0 (the initial camera): its centre
+    ``C = K^-1 g(tau)`` (up to the geometry's zeta) and orientation ``R_0_from_tau = K^-1 G(tau) K`` (eq. 3).
+
+    G(tau) has any non-zero scale and sign: ``K^-1 G K`` is divided by the real cube root of its determinant
+    (det 1) and projected onto SO(3) (the nearest rotation: estimated G is only similar to a rotation)."""
     K = np.asarray(K, dtype=np.float64)
     Ki = np.linalg.inv(K)
     C = plan.g_0_from_tau @ Ki.T
-    R = nearest_rotations(Ki @ plan.G_0_from_tau @ K)
+    M = Ki @ plan.G_0_from_tau @ K
+    M = M / np.cbrt(np.linalg.det(M))[:, None, None]
+    return C, nearest_rotations(M)
+
+
+def camera_poses(plan: Plan, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(C (T, 3), q (T, 4)): :func:`camera_frames` with the orientation as a unit quaternion
+    ``[qx, qy, qz, qw]`` (sign-continuous, :func:`quaternions_from_rotations`)."""
+    C, R = camera_frames(plan, K)
     return C, quaternions_from_rotations(R)
 
 
-def known_K(geometry: Any, need: str) -> np.ndarray:
-    """The geometry's intrinsics K (3, 3) for an output that needs them (``need``: e.g. ``"--normalized"``).
+def known_K(source: Geometry | Camera | None, need: str) -> np.ndarray:
+    """The intrinsics K (3, 3) of a geometry's camera (or of a camera; None: no camera) for an output that
+    needs them (``need``: e.g. ``"--normalized"``).
 
-    Raises InputError when the geometry has no K, or when its K is only the coarse guess the estimation
-    falls back to (focal self-calibration failed): normalised coordinates or camera poses from a guessed
-    focal length would look exact and be wrong.
+    Raises InputError when there is no camera, or when its K is only the coarse guess the estimation falls
+    back to (``camera.source == "coarse-guess"``: focal self-calibration failed): normalised coordinates or
+    camera poses from a guessed focal length would look exact and be wrong.
     """
-    from ..errors import InputError
-
-    K = getattr(geometry, "K", None)
-    if K is None:
+    camera = source.camera if isinstance(source, Geometry) else source
+    if camera is None:
         raise InputError(f"{need} needs the camera intrinsics K, and the geometry has none",
                          hint="add K: [[fx, s, cx], [0, fy, cy], [0, 0, 1]] to the geometry file, or plan from "
                               "images/a bag with --camera FILE, --focal PX or a bag's CameraInfo")
-    est = (getattr(geometry, "meta", None) or {}).get("estimation") or {}
-    if isinstance(est, dict) and est.get("focal_source") == "coarse-guess":
+    if camera.source == "coarse-guess":
         raise InputError(f"{need} needs the camera intrinsics K, but this K is only a coarse guess "
                          "(focal self-calibration failed)", hint="give --camera FILE or --focal PX")
-    return np.asarray(K, dtype=np.float64)
+    return np.asarray(camera.K, dtype=np.float64)

@@ -12,26 +12,34 @@ import it), with the model of ``cv::projectPoints`` (coefficients in OpenCV orde
 
 with (x, y) = K^-1 [u_ideal, v_ideal, 1].  A calibrated polynomial is only a valid lens model where it is
 one-to-one: strong barrel coefficients fold over (the distorted radius r' (r) reaches a maximum and
-decreases), and raw pixels beyond the fold are the image of no ray of the model.  :meth:`Lens.undistort_px`
+decreases), and raw pixels beyond the fold are the image of no ray of the model.  :func:`undistort_px`
 therefore reports, per point, whether its inversion converged *on the valid sheet* (Jacobian determinant
 > 0 on the way from the centre); callers drop the others instead of receiving NaN or a wrong point.
 
-:meth:`Lens.ideal_fov` gives the largest axis-aligned ideal rectangle whose re-distortion stays inside a raw
+:func:`ideal_rect` gives the largest axis-aligned ideal rectangle whose re-distortion stays inside a raw
 rectangle (the sensor, or the sensor shrunk by the safety margins): a plan kept inside it in ideal pixels
 keeps the margins in the raw pixels that are written.
+
+The camera itself is :class:`ibvsplan.types.Camera` (K, dist, image_size, source); its lens methods
+(``distort_px``, ``undistort_px``, ``on_valid_sheet``, ``ideal_fov``) call the functions here, on its K and
+dist arrays.  This module is a leaf (numpy and :mod:`ibvsplan.errors` only) so that ``types.py`` may import
+it; rectangles are ``(u_min, u_max, v_min, v_max)`` tuples here (``FOV`` lives in ``types.py``).
+:func:`raw_output_camera` reads a geometry's typed ``pixels`` / ``output_pixels`` / ``camera``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping
+import dataclasses
+from typing import Any
 
 import numpy as np
 
 from ..errors import GeometryError
-from ..types import FOV
 
-__all__ = ["Lens", "distort_normalized", "undistort_normalized", "jacobian_det", "N_COEFFS"]
+__all__ = ["distort_normalized", "undistort_normalized", "jacobian_det", "normalize_px", "to_px", "distort_px",
+           "undistort_px", "on_valid_sheet_px", "ideal_rect", "raw_output_camera", "N_COEFFS"]
+
+Rect = tuple[float, float, float, float]  # (u_min, u_max, v_min, v_max) px
 
 #: distortion vector lengths OpenCV accepts (k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4 [tau_x tau_y]]]]).
 N_COEFFS = (4, 5, 8, 12, 14)
@@ -173,150 +181,135 @@ def undistort_normalized(xy_d: np.ndarray, dist, tol: float = 1e-12, max_iter: i
     return x, ok
 
 
-@dataclass(frozen=True)
-class Lens:
-    """Intrinsics ``K`` (3, 3), distortion ``dist`` (OpenCV order; 4, 5, 8, 12 or 14 values), sensor
-    ``image_size`` (width, height) px.  Ideal pixels = pinhole pixels with the same K."""
+# ---------------------------------------------------------------------------------------------- pixels
+def normalize_px(K: np.ndarray, p_px: np.ndarray) -> np.ndarray:
+    """Pixels (..., 2) -> normalised image coordinates K^-1 [u, v, 1] (..., 2) (no distortion handling)."""
+    p = np.asarray(p_px, dtype=np.float64)
+    Ki = np.linalg.inv(K)
+    return p @ Ki[:2, :2].T + Ki[:2, 2]
 
-    K: np.ndarray
-    dist: np.ndarray
-    image_size: tuple[int, int]
 
-    def __post_init__(self) -> None:
-        K = np.array(self.K, dtype=np.float64)
-        if K.shape != (3, 3) or not np.all(np.isfinite(K)) or abs(K[2, 2]) < 1e-12:
-            raise GeometryError("lens K must be a finite 3x3 matrix with K[2,2] != 0")
-        K = K / K[2, 2]
-        d = np.array(self.dist, dtype=np.float64).ravel()
-        if d.size not in N_COEFFS or not np.all(np.isfinite(d)):
-            raise GeometryError(f"lens distortion must be 4, 5, 8, 12 or 14 finite numbers, got {d.size}")
-        K.setflags(write=False)
-        d.setflags(write=False)
-        object.__setattr__(self, "K", K)
-        object.__setattr__(self, "dist", d)
-        w, h = (int(v) for v in self.image_size)
-        if w <= 1 or h <= 1:
-            raise GeometryError(f"lens image_size {w}x{h} must be positive")
-        object.__setattr__(self, "image_size", (w, h))
+def to_px(K: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Normalised image coordinates (..., 2) -> pixels K [x, y, 1] (..., 2)."""
+    return xy @ K[:2, :2].T + K[:2, 2]
 
-    @classmethod
-    def for_raw_output(cls, geometry) -> "Lens | None":
-        """The lens of a geometry planned in undistorted pixels whose plans are written in raw pixels
-        (``meta.pixels: undistorted``, ``meta.output_pixels: raw`` (default), ``meta.camera`` with K, a
-        non-zero ``dist`` and ``image_size``), else None."""
-        meta: Mapping[str, Any] = geometry.meta or {}
-        if meta.get("pixels") != "undistorted" or meta.get("output_pixels", "raw") != "raw":
-            return None
-        cam = meta.get("camera")
-        if not isinstance(cam, Mapping):
-            raise GeometryError("meta.camera (K, dist, image_size) is missing from a geometry in undistorted pixels",
-                                hint="re-run ibvsplan estimate, or set pixels: raw")
-        try:
-            dist = cam.get("dist")
-            if dist is None or not np.any(np.asarray(dist, dtype=np.float64)):
-                return None
-            return cls(np.asarray(cam["K"], dtype=np.float64), np.asarray(dist, dtype=np.float64),
-                       tuple(cam.get("image_size") or geometry.image_size))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise GeometryError(f"meta.camera is malformed ({exc})", hint="it needs K (3x3), dist and image_size") from None
 
-    # ------------------------------------------------------------------ points
-    def normalize(self, p_px: np.ndarray) -> np.ndarray:
-        p = np.asarray(p_px, dtype=np.float64)
-        Ki = np.linalg.inv(self.K)
-        return p @ Ki[:2, :2].T + Ki[:2, 2]
+def distort_px(K: np.ndarray, dist: np.ndarray, p_px: np.ndarray) -> np.ndarray:
+    """Ideal pixels (..., 2) -> raw pixels (..., 2) (K (3, 3) with K[2, 2] = 1; dist in OpenCV order)."""
+    p = np.asarray(p_px, dtype=np.float64)
+    with np.errstate(all="ignore"):
+        return to_px(K, distort_normalized(normalize_px(K, p), dist))
 
-    def to_px(self, xy: np.ndarray) -> np.ndarray:
-        return xy @ self.K[:2, :2].T + self.K[:2, 2]
 
-    def distort_px(self, p_px: np.ndarray) -> np.ndarray:
-        """Ideal pixels (..., 2) -> raw pixels (..., 2)."""
-        p = np.asarray(p_px, dtype=np.float64)
-        with np.errstate(all="ignore"):
-            return self.to_px(distort_normalized(self.normalize(p), self.dist))
+def on_valid_sheet_px(K: np.ndarray, dist: np.ndarray, p_px: np.ndarray) -> np.ndarray:
+    """(n,) True for ideal pixels (n, 2) on the one-to-one part of the model (not beyond a fold)."""
+    return _on_valid_sheet(normalize_px(K, np.asarray(p_px, dtype=np.float64).reshape(-1, 2)), dist)
 
-    def on_valid_sheet(self, p_px: np.ndarray) -> np.ndarray:
-        """(n,) True for ideal pixels (n, 2) on the one-to-one part of the model (not beyond a fold)."""
-        return _on_valid_sheet(self.normalize(np.asarray(p_px, dtype=np.float64).reshape(-1, 2)), self.dist)
 
-    def undistort_px(self, p_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Raw pixels (n, 2) -> (ideal pixels (n, 2), ok (n,)); rows not ok (no valid inverse) are NaN."""
-        p = np.asarray(p_px, dtype=np.float64).reshape(-1, 2)
-        tol = UNDISTORT_TOL_PX / max(self.K[0, 0], self.K[1, 1])
-        xy, ok = undistort_normalized(self.normalize(p), self.dist, tol=tol)
-        return self.to_px(xy), ok
+def undistort_px(K: np.ndarray, dist: np.ndarray, p_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Raw pixels (n, 2) -> (ideal pixels (n, 2), ok (n,)); rows not ok (no valid inverse) are NaN."""
+    p = np.asarray(p_px, dtype=np.float64).reshape(-1, 2)
+    tol = UNDISTORT_TOL_PX / max(K[0, 0], K[1, 1])
+    xy, ok = undistort_normalized(normalize_px(K, p), dist, tol=tol)
+    return to_px(K, xy), ok
 
-    # ------------------------------------------------------------------ fields of view
-    @property
-    def sensor_fov(self) -> FOV:
-        """The raw sensor: pixel centres 0 .. W-1, 0 .. H-1."""
-        return FOV.from_image_size(*self.image_size)
 
-    def _feasible(self, r: tuple[float, float, float, float], raw: FOV) -> bool:
-        """Does the ideal rectangle ``r`` lie on the valid sheet and re-distort inside ``raw`` (minus safety)?"""
-        u0, u1, v0, v1 = r
-        if not (u0 < u1 and v0 < v1):
-            return False
-        n = _BORDER_SAMPLES
-        su, sv = np.linspace(u0, u1, n), np.linspace(v0, v1, n)
-        gu, gv = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(v0, v1, 9))
-        pts = np.concatenate([np.c_[su, np.full(n, v0)], np.c_[su, np.full(n, v1)], np.c_[np.full(n, u0), sv],
-                              np.c_[np.full(n, u1), sv], np.c_[gu.ravel(), gv.ravel()]])
-        xy = self.normalize(pts)
-        if not (jacobian_det(xy, self.dist) > 0).all():
-            return False
-        q = self.distort_px(pts)
-        return bool(np.all(np.isfinite(q)) and raw.clearance(q).min() >= FOV_SAFETY_PX)
+# ---------------------------------------------------------------------------------------------- rectangles
+def _clearance(r: Rect, q: np.ndarray) -> np.ndarray:
+    """Signed distance (px) of points q (n, 2) to the border of the rectangle r (as ``FOV.clearance``)."""
+    u, v = q[..., 0], q[..., 1]
+    return np.minimum(np.minimum(u - r[0], r[1] - u), np.minimum(v - r[2], r[3] - v))
 
-    def ideal_fov(self, raw: FOV | None = None) -> FOV:
-        """Largest axis-aligned ideal rectangle whose re-distortion lies inside the raw rectangle ``raw``
-        (default: the sensor), on the valid sheet of the model.  GeometryError if there is none.
 
-        Start from the innermost undistorted extent of each side of ``raw`` (border samples that do not
-        undistort are dropped: beyond a fold); if that rectangle does not fit (its corners pass a fold), shrink
-        it uniformly about its centre to the largest fit (bisection), then push each side back out as far as
-        it fits.  Nested rectangles fit whenever a larger one does, so each bisection is exact to 1e-9 of
-        the rectangle; the result is deterministic."""
-        raw = self.sensor_fov if raw is None else raw
-        n, e = _BORDER_SAMPLES, 2 * FOV_SAFETY_PX
-        u0, u1, v0, v1 = raw.u_min + e, raw.u_max - e, raw.v_min + e, raw.v_max - e
-        su, sv = np.linspace(u0, u1, n), np.linspace(v0, v1, n)
-        sides = [np.c_[np.full(n, u0), sv], np.c_[np.full(n, u1), sv], np.c_[su, np.full(n, v0)], np.c_[su, np.full(n, v1)]]
-        ext = []
-        for k, s in enumerate(sides):
-            q, ok = self.undistort_px(s)
-            if not ok.any():
-                raise GeometryError(f"no point of the {('left', 'right', 'top', 'bottom')[k]} border of the raw field of view "
-                                    f"u [{raw.u_min:g}, {raw.u_max:g}], v [{raw.v_min:g}, {raw.v_max:g}] undistorts: the "
-                                    "distortion coefficients fold over inside it", hint="check the distortion coefficients")
-            c = q[ok, 0] if k < 2 else q[ok, 1]
-            ext.append(float(c.max()) if k in (0, 2) else float(c.min()))
-        r0 = (ext[0], ext[1], ext[2], ext[3])
-        if self._feasible(r0, raw):
-            return FOV(*r0)
-        cu, cv = 0.5 * (r0[0] + r0[1]), 0.5 * (r0[2] + r0[3])
+def _feasible(K: np.ndarray, dist: np.ndarray, r: Rect, raw: Rect) -> bool:
+    """Does the ideal rectangle ``r`` lie on the valid sheet and re-distort inside ``raw`` (minus safety)?"""
+    u0, u1, v0, v1 = r
+    if not (u0 < u1 and v0 < v1):
+        return False
+    n = _BORDER_SAMPLES
+    su, sv = np.linspace(u0, u1, n), np.linspace(v0, v1, n)
+    gu, gv = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(v0, v1, 9))
+    pts = np.concatenate([np.c_[su, np.full(n, v0)], np.c_[su, np.full(n, v1)], np.c_[np.full(n, u0), sv],
+                          np.c_[np.full(n, u1), sv], np.c_[gu.ravel(), gv.ravel()]])
+    xy = normalize_px(K, pts)
+    if not (jacobian_det(xy, dist) > 0).all():
+        return False
+    q = distort_px(K, dist, pts)
+    return bool(np.all(np.isfinite(q)) and _clearance(raw, q).min() >= FOV_SAFETY_PX)
 
-        def scaled(s):
-            return (cu + s * (r0[0] - cu), cu + s * (r0[1] - cu), cv + s * (r0[2] - cv), cv + s * (r0[3] - cv))
 
-        lo, hi = 0.0, 1.0
-        for _ in range(_BISECTIONS):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if self._feasible(scaled(mid), raw) else (lo, mid)
-        if lo <= 0.0:
-            raise GeometryError(f"no part of the raw field of view u [{raw.u_min:g}, {raw.u_max:g}], v [{raw.v_min:g}, {raw.v_max:g}] "
-                                "is imaged by the lens model", hint="check the distortion coefficients, or use a smaller --margin")
-        r = list(scaled(lo))
-        for _ in range(2):  # push each side back out towards its start extent
-            for k in range(4):
-                a, b = r[k], r0[k]
-                for _ in range(_BISECTIONS):
-                    mid = 0.5 * (a + b)
-                    trial = list(r)
-                    trial[k] = mid
-                    if self._feasible(tuple(trial), raw):
-                        a = mid
-                    else:
-                        b = mid
-                r[k] = a
-        return FOV(*r)
+def _inner_extents(K: np.ndarray, dist: np.ndarray, raw: Rect) -> Rect:
+    """The innermost undistorted extent of each side of ``raw`` (samples beyond a fold dropped)."""
+    n, e = _BORDER_SAMPLES, 2 * FOV_SAFETY_PX
+    u0, u1, v0, v1 = raw[0] + e, raw[1] - e, raw[2] + e, raw[3] - e
+    su, sv = np.linspace(u0, u1, n), np.linspace(v0, v1, n)
+    sides = [np.c_[np.full(n, u0), sv], np.c_[np.full(n, u1), sv], np.c_[su, np.full(n, v0)], np.c_[su, np.full(n, v1)]]
+    ext = []
+    for k, s in enumerate(sides):
+        q, ok = undistort_px(K, dist, s)
+        if not ok.any():
+            raise GeometryError(f"no point of the {('left', 'right', 'top', 'bottom')[k]} border of the raw field of view "
+                                f"u [{raw[0]:g}, {raw[1]:g}], v [{raw[2]:g}, {raw[3]:g}] undistorts: the "
+                                "distortion coefficients fold over inside it", hint="check the distortion coefficients")
+        c = q[ok, 0] if k < 2 else q[ok, 1]
+        ext.append(float(c.max()) if k in (0, 2) else float(c.min()))
+    return (ext[0], ext[1], ext[2], ext[3])
+
+
+def ideal_rect(K: np.ndarray, dist: np.ndarray, raw: Rect) -> Rect:
+    """Largest axis-aligned ideal rectangle whose re-distortion lies inside the raw rectangle ``raw``, on the
+    valid sheet of the model (``Camera.ideal_fov``).  GeometryError if there is none.
+
+    Start from the innermost undistorted extent of each side of ``raw`` (border samples that do not
+    undistort are dropped: beyond a fold); if that rectangle does not fit (its corners pass a fold), shrink
+    it uniformly about its centre to the largest fit (bisection), then push each side back out as far as
+    it fits.  Nested rectangles fit whenever a larger one does, so each bisection is exact to 1e-9 of
+    the rectangle; the result is deterministic."""
+    r0 = _inner_extents(K, dist, raw)
+    if _feasible(K, dist, r0, raw):
+        return r0
+    cu, cv = 0.5 * (r0[0] + r0[1]), 0.5 * (r0[2] + r0[3])
+
+    def scaled(s):
+        return (cu + s * (r0[0] - cu), cu + s * (r0[1] - cu), cv + s * (r0[2] - cv), cv + s * (r0[3] - cv))
+
+    lo, hi = 0.0, 1.0
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _feasible(K, dist, scaled(mid), raw) else (lo, mid)
+    if lo <= 0.0:
+        raise GeometryError(f"no part of the raw field of view u [{raw[0]:g}, {raw[1]:g}], v [{raw[2]:g}, {raw[3]:g}] "
+                            "is imaged by the lens model", hint="check the distortion coefficients, or use a smaller --margin")
+    r = list(scaled(lo))
+    for _ in range(2):  # push each side back out towards its start extent
+        for k in range(4):
+            a, b = r[k], r0[k]
+            for _ in range(_BISECTIONS):
+                mid = 0.5 * (a + b)
+                trial = list(r)
+                trial[k] = mid
+                if _feasible(K, dist, (trial[0], trial[1], trial[2], trial[3]), raw):
+                    a = mid
+                else:
+                    b = mid
+            r[k] = a
+    return (r[0], r[1], r[2], r[3])
+
+
+# ---------------------------------------------------------------------------------------------- geometry
+def raw_output_camera(geometry: Any) -> Any:
+    """The camera (a :class:`ibvsplan.types.Camera` with distortion and an image size) of a geometry planned
+    in undistorted pixels whose plans are written in raw pixels (``geometry.pixels == "undistorted"``,
+    ``geometry.output_pixels`` ``"raw"`` or unstated), else None (raw geometry, undistorted output asked
+    for, or a camera without distortion).  GeometryError when such a geometry has no camera.
+
+    The camera's image size defaults to the geometry's (the sensor the raw pixels live on)."""
+    if geometry.pixels != "undistorted" or (geometry.output_pixels or "raw") != "raw":
+        return None
+    cam = geometry.camera
+    if cam is None:
+        raise GeometryError("the camera (K, dist, image_size) is missing from a geometry in undistorted pixels",
+                            hint="re-run ibvsplan estimate, or set pixels: raw")
+    if not cam.has_distortion:
+        return None
+    return cam if cam.image_size is not None else dataclasses.replace(cam, image_size=geometry.image_size)

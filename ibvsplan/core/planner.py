@@ -9,9 +9,9 @@ Steps (one place for all algorithms):
    ``left,right,top,bottom``).  End points outside the *full* FOV are refused (GeometryError).  End
    points inside the full FOV but inside the margin band: the planning FOV is relaxed just enough to
    contain them (a plan must start and end there) and a warning says so.  With lens distortion
-   (undistorted geometry, raw output: ``meta.pixels``/``output_pixels``/``camera``) the margins are
+   (undistorted geometry, raw output: ``Geometry.pixels`` / ``output_pixels`` / ``camera``) the margins are
    taken in raw pixels and the planning FOV is the largest undistorted rectangle whose re-distortion
-   keeps them (:mod:`.lens`); ``ibvsplan.pipeline.plan_to_output_pixels`` writes the plan in raw pixels.
+   keeps them (:mod:`.lens`); :func:`ibvsplan.core.pixels.plan_to_output_pixels` writes the plan in raw pixels.
 3. Sample tau (uniform, or uniform in time with a quintic profile when a duration is given).
 4. The algorithm plans g(tau) (and delta_g for c/cmin).
 5. ``w_i(tau) = G(tau)^-1 (w_i^0 - g(tau))`` (eq. 5-7).  With estimated data the model goal
@@ -36,10 +36,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import GeometryError, PlanningError, UsageError
-from ..types import FOV, Geometry, Margins, Plan
+from ..types import FOV, Camera, Geometry, Margins, Plan
 from .algorithms import ALGORITHMS, DEFAULT_ALGORITHM, PlanContext, clearance, point_paths
 from .interpolation import interpolate_G
-from .lens import Lens
+from .lens import raw_output_camera
 from .timing import sample_tau, smoothstep, smoothstep_rates, time_law
 
 __all__ = ["plan", "planning_fov", "raw_fovs", "plan_memory_bytes", "check_plan_memory", "DEFAULT_MARGIN_PX",
@@ -65,12 +65,12 @@ def planning_fov(geometry: Geometry, margins: Margins) -> tuple[FOV, FOV, list[s
     """(full FOV, planning FOV, warnings): check and relax for the end points (see module doc).
 
     With lens distortion (a geometry in undistorted pixels whose plans are written in raw pixels,
-    :meth:`Lens.for_raw_output`) the margins are promised in the raw pixels: the planning FOV is the largest
-    undistorted rectangle whose re-distortion stays inside the raw sensor shrunk by the margins
-    (:meth:`Lens.ideal_fov`), relaxed to contain the end points; :func:`raw_fovs` gives its raw counterpart."""
+    :func:`ibvsplan.core.lens.raw_output_camera`) the margins are promised in the raw pixels: the planning FOV
+    is the largest undistorted rectangle whose re-distortion stays inside the raw sensor shrunk by the margins
+    (:meth:`Camera.ideal_fov`), relaxed to contain the end points; :func:`raw_fovs` gives its raw counterpart."""
     full = geometry.full_fov
     ends = np.concatenate([geometry.p0_px, geometry.p1_px], axis=0)
-    lens = Lens.for_raw_output(geometry)
+    lens = raw_output_camera(geometry)
     if lens is None:
         _check_end_points(full, geometry.p0_px, geometry.p1_px)
         reduced = full.shrink(margins)
@@ -82,7 +82,7 @@ def planning_fov(geometry: Geometry, margins: Margins) -> tuple[FOV, FOV, list[s
         i = int(np.argmax(folded))
         name, j = ("p0", i) if i < geometry.m else ("p1", i - geometry.m)
         raise GeometryError(f"end point {name}[{j}] = ({ends[i, 0]:.2f}, {ends[i, 1]:.2f}) undistorted px lies beyond the fold "
-                            "of the lens distortion model (meta.camera dist): no raw pixel images it",
+                            "of the lens distortion model (camera dist): no raw pixel images it",
                             hint="check the distortion coefficients, or re-run ibvsplan estimate")
     raw_ends = lens.distort_px(ends)
     _check_end_points(lens.sensor_fov, raw_ends[: geometry.m], raw_ends[geometry.m:], " (re-distorted to raw pixels)")
@@ -106,7 +106,7 @@ def planning_fov(geometry: Geometry, margins: Margins) -> tuple[FOV, FOV, list[s
     return full, relaxed, warnings
 
 
-def raw_fovs(lens: Lens, margins: Margins, planning_fov: FOV) -> tuple[FOV, FOV]:
+def raw_fovs(lens: Camera, margins: Margins, planning_fov: FOV) -> tuple[FOV, FOV]:
     """(raw sensor, raw FOV after margins) of a plan planned inside the undistorted ``planning_fov``
     (:func:`planning_fov` with a lens): the sensor shrunk by the margins, grown to the bounding box of the
     re-distorted planning rectangle where that was relaxed for end points, clipped to the sensor.  A plan

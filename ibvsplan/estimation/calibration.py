@@ -162,10 +162,10 @@ class Calibration:
     warnings: tuple = ()
 
     def __post_init__(self) -> None:
-        from .camera import CameraModel
+        from ..types import Camera
 
-        if not isinstance(self.camera, CameraModel):
-            raise TypeError("Calibration.camera must be a CameraModel")
+        if not isinstance(self.camera, Camera):
+            raise TypeError("Calibration.camera must be a Camera (or CameraModel)")
         if self.method not in CALIBRATION_METHODS:
             raise ValueError(f"bad calibration method {self.method!r}")
         object.__setattr__(self, "warnings", tuple(self.warnings))
@@ -177,13 +177,14 @@ def prior_camera(camera, focal: float | None, principal_point, image_size: tuple
     scaled to ``image_size``, with ``--focal`` / ``--principal-point`` applied.  Returns (CameraModel or None,
     warnings)."""
     from ..errors import InputError
-    from .camera import CameraModel, coarse_camera
+    from ..types import Camera
+    from .camera import coarse_camera
 
     warnings: list[str] = []
     cam = camera
     W, H = image_size
-    if cam is not None and not isinstance(cam, CameraModel):
-        raise InputError("camera must be a CameraModel")
+    if cam is not None and not isinstance(cam, Camera):
+        raise InputError("camera must be a Camera (or CameraModel)")
     if cam is not None and cam.image_size is not None and tuple(cam.image_size) != tuple(image_size):
         warnings.append(f"calibration is for {cam.image_size[0]}x{cam.image_size[1]} images but these are {W}x{H}: K scaled")
         cam = cam.scaled_to(image_size)

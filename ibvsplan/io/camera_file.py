@@ -1,4 +1,5 @@
-"""Camera calibration files -> :class:`ibvsplan.estimation.camera.CameraModel`.
+"""Camera calibration files -> the camera (:class:`ibvsplan.types.Camera`, as its input-side
+:class:`ibvsplan.estimation.camera.CameraModel`: a bad value is InputError, exit 3, naming the file).
 
 Formats (detected from the content):
 

@@ -9,9 +9,17 @@ Keys (a contract, see README "File formats"):
 ``image_size``   [width, height]
 ``fov``          optional {u_min, u_max, v_min, v_max} pixels
 ``ids``          optional m point ids (kept in every output)
-``K``            optional 3x3 intrinsics (metadata: used by demo/simulate/render only)
+``K``            optional 3x3 intrinsics (``Geometry.camera.K``: normalised coordinates, camera poses,
+                 demo/simulate/render)
+``pixels``       optional ``raw`` | ``undistorted``: the pixels of p0, p1, fov (``Geometry.pixels``)
+``output_pixels`` optional ``raw`` | ``undistorted``: the pixels plans are written in
+``camera``       optional {K, source, dist, image_size} or null: the camera (``Geometry.camera``, with
+                 its lens distortion and where it came from; K defaults to the top-level ``K``)
 
-Any other key is kept in ``Geometry.meta`` and written back unchanged.
+``pixels``, ``output_pixels`` and ``camera`` are written together, after ``K``: when the geometry states its
+pixels (``estimate`` always does) or its camera is more than a K; a geometry with only a K (synthetic
+scenes) keeps only ``K``, so files keep their bytes.  Any other key is kept in ``Geometry.meta`` and written
+back unchanged.
 """
 
 from __future__ import annotations
@@ -19,15 +27,18 @@ from __future__ import annotations
 import os
 from typing import Any
 
+import numpy as np
+
 from ..errors import GeometryError, InputError
-from ..types import FOV, Geometry
+from ..types import FOV, Camera, Geometry
 from .atomic import write_text_atomic
 from .yamlio import dump_yaml, load_yaml_file
 
 __all__ = ["load_geometry", "save_geometry", "geometry_from_dict", "geometry_to_dict", "GEOMETRY_KEYS"]
 
 REQUIRED = ("p0", "p1", "Z0", "Z1", "G", "g", "image_size")
-GEOMETRY_KEYS = REQUIRED + ("fov", "ids", "K")
+LENS_KEYS = ("pixels", "output_pixels", "camera")
+GEOMETRY_KEYS = REQUIRED + ("fov", "ids", "K") + LENS_KEYS
 
 
 def geometry_from_dict(d: Any, where: str = "<geometry>") -> Geometry:
@@ -58,7 +69,9 @@ def geometry_from_dict(d: Any, where: str = "<geometry>") -> Geometry:
             image_size=tuple(d["image_size"]) if isinstance(d["image_size"], (list, tuple)) else d["image_size"],
             fov=fov,
             ids=d.get("ids"),
-            K=d.get("K"),
+            camera=_camera_from_dict(d, where),
+            pixels=d.get("pixels"),
+            output_pixels=d.get("output_pixels"),
             meta=meta,
         )
     except GeometryError as exc:
@@ -67,6 +80,42 @@ def geometry_from_dict(d: Any, where: str = "<geometry>") -> Geometry:
         raise exc from None
     except (TypeError, ValueError) as exc:
         raise GeometryError(f"malformed geometry value ({exc})", where=where) from None
+
+
+def _camera_from_dict(d: dict, where: str) -> Camera | None:
+    """The camera of a geometry file: its ``camera`` record (K defaulting to the top-level ``K``), else a bare
+    camera of ``K``, else None.  GeometryError when the record is malformed or its K is not the file's ``K``."""
+    K, rec = d.get("K"), d.get("camera")
+    if rec is None and d.get("pixels") == "undistorted" and d.get("output_pixels", "raw") == "raw":
+        # a bare K says nothing of the lens: the raw pixels to write cannot be computed
+        raise GeometryError("the camera (K, dist, image_size) is missing from a geometry in undistorted pixels",
+                            where=where, hint="re-run ibvsplan estimate, or set pixels: raw")
+    if rec is None:
+        return None if K is None else _checked(lambda: Camera(K), f"{where}:K")
+    cam = _checked(lambda: Camera.from_dict(rec, K), f"{where}:camera")
+    if K is not None:
+        top = _checked(lambda: Camera(K), f"{where}:K").K
+        if not np.allclose(top, cam.K, rtol=1e-9, atol=1e-9):
+            raise GeometryError("K and camera.K differ", where=where, hint="give the camera's K in both (or drop K)")
+    return cam
+
+
+def _checked(make, where: str):
+    """``make()``, its GeometryError (without a place) named at ``where``; a malformed value is GeometryError."""
+    try:
+        return make()
+    except GeometryError as exc:
+        raise GeometryError(exc.what, where=exc.where or where, hint=exc.hint) from None
+    except (TypeError, ValueError) as exc:
+        raise GeometryError(f"malformed camera value ({exc})", where=where) from None
+
+
+def _writes_lens_keys(geom: Geometry) -> bool:
+    """``pixels``, ``output_pixels``, ``camera`` go in the file when the geometry states its pixels or its camera
+    is more than a K (a bare K, as in synthetic geometries, is written as ``K`` alone)."""
+    cam = geom.camera
+    bare = cam is None or (cam.dist is None and cam.image_size is None and cam.source == "unknown")
+    return geom.pixels is not None or geom.output_pixels is not None or not bare
 
 
 def geometry_to_dict(geom: Geometry) -> dict[str, Any]:
@@ -84,8 +133,12 @@ def geometry_to_dict(geom: Geometry) -> dict[str, Any]:
         d["fov"] = geom.fov.as_dict()
     if geom.ids is not None:
         d["ids"] = list(geom.ids)
-    if geom.K is not None:
-        d["K"] = geom.K
+    if geom.camera is not None:
+        d["K"] = geom.camera.K
+    if _writes_lens_keys(geom):
+        d["pixels"] = geom.pixels or "raw"
+        d["output_pixels"] = geom.output_pixels or "raw"
+        d["camera"] = None if geom.camera is None else geom.camera.as_dict()
     d.update(geom.meta)
     return d
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import GeometryError
-from ..types import FOV, Geometry, Margins
+from ..types import FOV, Camera, Geometry, Margins
 
 __all__ = [
     "skew",
@@ -170,7 +170,7 @@ class SimWorld:
         Z0, Z1 = perturb_depths(Z0, Z1, depth_noise, seed)
         return Geometry(
             p0_px=p0, p1_px=p1, Z0_rel=Z0, Z1_rel=Z1, G_0_from_1=G, g_0_from_1=g,
-            image_size=self.image_size, fov=self.fov_full, K=self.K,
+            image_size=self.image_size, fov=self.fov_full, camera=Camera(self.K),
             meta={"source": f"sim:{self.name}", "depth_noise": float(depth_noise)},
         )
 

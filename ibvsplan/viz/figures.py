@@ -22,6 +22,8 @@ from typing import Mapping, Sequence
 import cv2
 import numpy as np
 
+from ..core.kinematics import camera_frames
+
 __all__ = [
     "COLOURS",
     "POINT_COLOURS",
@@ -724,22 +726,10 @@ class CameraPath:
 
 
 def plan_camera_path(plan, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - Plan
-    """Camera centres C(tau) = K^-1 g(tau) (frame 0, up to zeta) and orientations R(tau) = K^-1 G(tau) K.
-
-    G(tau) is normalised to det 1 and projected onto SO(3) (noisy G is only similar to a rotation).
-    """
-    K = np.asarray(K, float)
-    Kinv = np.linalg.inv(K)
-    C = np.einsum("ij,tj->ti", Kinv, np.asarray(plan.g_0_from_tau, float))
-    M = np.einsum("ij,tjk,kl->til", Kinv, np.asarray(plan.G_0_from_tau, float), K)
-    M = M / np.cbrt(np.linalg.det(M))[:, None, None]
-    U, _, Vt = np.linalg.svd(M)
-    R = U @ Vt
-    neg = np.linalg.det(R) < 0
-    if neg.any():
-        U[neg, :, -1] *= -1
-        R = U @ Vt
-    return C, R
+    """Camera centres C(tau) = K^-1 g(tau) (frame 0, up to zeta) and orientations R(tau) = K^-1 G(tau) K
+    (det 1, projected onto SO(3)): :func:`ibvsplan.core.kinematics.camera_frames`, the poses of the TUM
+    camera path, so that the picture and the file come from one computation."""
+    return camera_frames(plan, K)
 
 
 def _nice_length(span: float) -> float:
