@@ -30,7 +30,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .core import lens as _lens
+from .core.lens import N_COEFFS, distort_px, ideal_rect, normalize_px, on_valid_sheet_px, to_px, undistort_px
 from .core.sampling import PlanSample, sample_plan
 from .errors import GeometryError
 
@@ -306,18 +306,18 @@ class Camera:
     # ------------------------------------------------------------------ points (numpy: core/lens.py)
     def normalize(self, p_px: np.ndarray) -> np.ndarray:
         """Ideal pixels (..., 2) -> normalised image coordinates K^-1 [u, v, 1] (..., 2) (no distortion handling)."""
-        return _lens.normalize_px(self.K, p_px)
+        return normalize_px(self.K, p_px)
 
     def to_px(self, xy: np.ndarray) -> np.ndarray:
         """Normalised image coordinates (..., 2) -> ideal pixels (..., 2)."""
-        return _lens.to_px(self.K, np.asarray(xy, dtype=np.float64))
+        return to_px(self.K, np.asarray(xy, dtype=np.float64))
 
     def distort_px(self, p_px: np.ndarray) -> np.ndarray:
         """Ideal pinhole pixels (..., 2) -> raw (distorted) pixels (a copy without distortion)."""
         p = np.asarray(p_px, dtype=np.float64)
         if self.dist is None or p.size == 0:
             return p.copy()
-        return _lens.distort_px(self.K, self.dist, p)
+        return distort_px(self.K, self.dist, p)
 
     def undistort_px(self, p_px: np.ndarray) -> np.ndarray:
         """Raw (distorted) pixels (n, 2) -> ideal pinhole pixels (n, 2) (a copy without distortion).
@@ -327,14 +327,14 @@ class Camera:
         p = np.asarray(p_px, dtype=np.float64).reshape(-1, 2)
         if self.dist is None or p.size == 0:
             return p.copy()
-        return _lens.undistort_px(self.K, self.dist, p)[0]
+        return undistort_px(self.K, self.dist, p)[0]
 
     def on_valid_sheet(self, p_px: np.ndarray) -> np.ndarray:
         """(n,) True for ideal pixels (n, 2) on the one-to-one part of the lens model (not beyond a fold)."""
         p = np.asarray(p_px, dtype=np.float64).reshape(-1, 2)
         if self.dist is None:
             return np.ones(p.shape[0], bool)
-        return _lens.on_valid_sheet_px(self.K, self.dist, p)
+        return on_valid_sheet_px(self.K, self.dist, p)
 
     def ideal_fov(self, raw: "FOV | None" = None) -> "FOV":
         """Largest axis-aligned ideal rectangle whose re-distortion lies inside the raw rectangle ``raw``
@@ -343,7 +343,7 @@ class Camera:
         raw = self.sensor_fov if raw is None else raw
         if self.dist is None:
             return raw
-        return FOV(*_lens.ideal_rect(self.K, self.dist, raw.as_tuple()))
+        return FOV(*ideal_rect(self.K, self.dist, raw.as_tuple()))
 
     def undistorted_fov(self) -> tuple[float, float, float, float] | None:
         """:meth:`ideal_fov` of the sensor as (u_min, u_max, v_min, v_max), or None without distortion or
@@ -363,7 +363,7 @@ def _distortion(dist: Any) -> np.ndarray | None:
         raise GeometryError("distortion coefficients are not numeric") from None
     if not np.all(np.isfinite(d)):
         raise GeometryError("distortion coefficients contain NaN or inf")
-    if d.size not in _lens.N_COEFFS and d.size != 0:
+    if d.size not in N_COEFFS and d.size != 0:
         raise GeometryError(f"{d.size} distortion coefficients (OpenCV takes 4, 5, 8, 12 or 14)")
     if d.size == 0 or not np.any(d):
         return None
