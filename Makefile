@@ -1,7 +1,7 @@
 # ibvsplan developer entry points.  On a fresh machine:
 #   make demo   - create .venv, install ibvsplan, make the sample data (datasets/), run the paper-replica
 #                 demo into demo_out/
-#   make test   - create .venv, install ibvsplan with test extras, run the test suite
+#   make test   - create .venv, install ibvsplan with the test and video extras, run the test suite
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -13,7 +13,7 @@ OUT    ?= demo_out
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[test,video]'
 	touch $@
 
 install: $(STAMP)

@@ -40,6 +40,35 @@ def _parse_size(text: str):  # noqa: ANN202
     return w, h
 
 
+def _check_not_the_picture(animate: str, out: "str | None") -> None:
+    """InputError (exit 3, as `plan` for two outputs of one name) when --animate names the -o picture."""
+    import os
+
+    from ibvsplan.errors import InputError
+
+    if out is None or out == "-":
+        return
+    same = os.path.abspath(animate) == os.path.abspath(out)
+    if not same and os.path.exists(animate) and os.path.exists(out):
+        same = os.path.samefile(animate, out)
+    if same:
+        raise InputError("--animate names the same file as the picture (-o)", where=animate,
+                         hint="give each output its own name, e.g. -o plan.png --animate plan.webp")
+
+
+def _animation(plan, path: str, fps: float, seconds: "float | None", **kw):  # noqa: ANN001, ANN003, ANN202
+    """The laid-out animation; UsageError (exit 2) when it has too many frames (checked before drawing any)."""
+    from pathlib import Path
+
+    from ibvsplan.viz.animate import Animation, check_frame_budget, frame_count
+
+    suffix = Path(path).suffix.lower()
+    check_frame_budget(frame_count(plan, fps, seconds), None, suffix, fps, where=path)
+    anim = Animation(plan, fps=fps, seconds=seconds, **kw)
+    check_frame_budget(len(anim), anim.shape, suffix, fps, where=path)
+    return anim
+
+
 @click.command("render", cls=GroupedCommand, help_groups={
     INPUT: ("image_path", "geometry_path", "size_text", "margin", "zeta"), OUTPUT: ("output",),
     ANIMATION: ("animate", "fps", "seconds")})
@@ -62,8 +91,10 @@ def _parse_size(text: str):  # noqa: ANN202
                    "(default: zeta units).")
 @click.option("--animate", default=None, metavar="OUT",
               help="Write an animation of the plan (with -o, the picture too): the image sequence with the points "
-                   "moving along their paths and (with K) the camera frustum moving.  By suffix: .mp4 (MPEG-4), .avi (Motion-JPEG), "
-                   ".webp, .png (APNG) or .gif (animated images, for browsers and slides; OpenCV >= 4.11).")
+                   "moving along their paths and (with K) the camera frustum moving, with the legend and scale bars of the "
+                   "picture (over the goal image with --image).  By suffix: .mp4 (H.264 with the extra 'video', "
+                   "else MPEG-4 part 2), .avi (Motion-JPEG), .webp, .png (APNG) or .gif (animated images, for browsers "
+                   "and slides; OpenCV >= 4.11).  At most 30,000 frames.")
 @click.option("--fps", type=click.FloatRange(min=1.0, max=120.0), default=25.0, show_default=True, metavar="N",
               help="Frames per second of the animation.")
 @click.option("--seconds", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="S",
@@ -111,6 +142,8 @@ def render(plan_path, output, image_path, geometry_path, size_text, margin, zeta
             from ibvsplan.viz.animate import check_animation_path
 
             check_animation_path(animate)  # before any work
+            _check_not_the_picture(animate, out)
+            check_output_not_input(animate, plan_path, image_path, geometry_path)
         size = _parse_size(size_text) if size_text is not None else None
         geom = None
         if geometry_path is not None:
@@ -186,18 +219,21 @@ def render(plan_path, output, image_path, geometry_path, size_text, margin, zeta
                 X0 = X0 / zeta
                 plan = dataclasses.replace(plan, g_0_from_tau=plan.g_0_from_tau / zeta)
         units = "m" if zeta is not None else "zeta"
+        anim = None
+        if animate is not None:  # laid out and its size checked before anything is written
+            anim = _animation(plan, animate, fps, seconds, K=K, X_obj_0=X0, units=units, background=background)
         if out is not None:
             img = fg.plan_figure(plan, K=K, background=background, X_obj_0=X0, units=units)
             fg.save_png(out, img)
             if out != "-":
                 info(f"{label}: {plan.algorithm} plan, {plan.T} samples x {plan.m} points, "
                      f"{'with' if K is not None else 'without'} camera path -> {out} ({img.shape[1]}x{img.shape[0]})")
-        if animate is not None:
-            from ibvsplan.viz.animate import animation_frames, write_animation
+        if anim is not None:
+            from ibvsplan.viz.animate import write_animation_file
 
-            frames = animation_frames(plan, K=K, X_obj_0=X0, units=units, fps=fps, seconds=seconds)
-            n = write_animation(animate, frames, fps)
-            info(f"{label}: animation, {n} frames at {fps:g} fps ({n / fps:.1f} s), "
+            w = write_animation_file(animate, anim.frames(), fps)
+            codec = w.codec if w.codec != "MPEG-4 part 2" else "MPEG-4 part 2 (install the extra 'video' for H.264)"
+            info(f"{label}: animation, {w.frames} frames at {fps:g} fps ({w.frames / fps:.1f} s), {codec}, "
                  f"{'with' if K is not None else 'without'} camera -> {animate}")
 
     run(work, label)

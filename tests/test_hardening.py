@@ -379,6 +379,18 @@ CASES = [
 ]
 
 
+# issue 20: outputs of render --animate
+CASES += [
+    ("render_animation_is_the_picture", _render("plan.yaml", None, "--animate", "fig.png"), 3,
+     "--animate names the same file as the picture"),
+    ("render_animation_is_the_plan", _render("plan.yaml", None, "--animate", "plan.yaml"), 3, "unknown animation format"),
+    ("render_animation_too_many_frames", _render("plan.yaml", None, "--animate", "a.mp4", "--seconds", "100000",
+                                                 "--fps", "120"), 2, "12,000,121 frames"),
+    ("render_gif_too_big_for_memory", _render("plan.yaml", None, "--animate", "a.gif", "--seconds", "600"), 2,
+     "GiB of memory"),
+]
+
+
 
 # cases that succeed (exit 0) and must not print any library noise either
 OK_CASES = [
@@ -713,3 +725,50 @@ def test_permission_denied_bag_is_an_input_error(kit):
         assert r.stderr.splitlines() == ["error: plan[x.db3]: cannot read bag (Permission denied) [x.db3]; check the file's permissions"]
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+ANIMATION_UNDER_FSIZE = """
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # as Python does: a write past the limit fails with EFBIG
+limit = int(sys.argv[3])
+if limit:
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+from ibvsplan.viz import animate
+if sys.argv[2] == "opencv":
+    animate.h264_available = lambda: False
+sys.argv = ["ibvsplan", "render", "plan.yaml", "--animate", sys.argv[1], "--fps", "10"]
+from ibvsplan._entry import main
+main()
+"""
+
+
+@pytest.mark.parametrize("out,writer", [("a.mp4", "pyav"), ("a.mp4", "opencv"), ("a.avi", "opencv"), ("a.gif", "opencv"),
+                                        ("a.webp", "opencv"), ("a.png", "opencv")])
+def test_animation_past_the_file_size_limit_is_exit_3_and_keeps_the_old_file(kit, tmp_path, out, writer):
+    """`render --animate` past `ulimit -f` (what a full disk does too): the video writers do not report it,
+    the file stopped at the limit and 2 of 126 frames decoded, exit 0 (issue 20).  Now exit 3, one line,
+    the earlier file kept, no temporary left."""
+    from ibvsplan.viz import animate
+
+    if writer == "pyav" and not animate.h264_available():
+        pytest.skip("needs PyAV with libx264 (the extra 'video')")
+    if Path(out).suffix not in animate.animation_suffixes():
+        pytest.skip(f"this OpenCV cannot write {out}")
+    _copy(kit, tmp_path, "plan.yaml")
+    script = tmp_path / "child.py"
+    script.write_text(ANIMATION_UNDER_FSIZE)
+    full = subprocess.run([sys.executable, str(script), out, writer, "0"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300)
+    assert full.returncode == 0, full.stderr
+    size = (tmp_path / out).stat().st_size
+    limit = size // 3
+    assert limit > 4096, size  # the limit cuts the file: the case can fail
+    (tmp_path / out).write_bytes(b"the earlier file")
+    r = subprocess.run([sys.executable, str(script), out, writer, str(limit)], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 3, (r.returncode, r.stderr)
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: render[plan.yaml]: "), lines
+    assert "(File too large)" in lines[0] or "was cut short" in lines[0], lines
+    assert (tmp_path / out).read_bytes() == b"the earlier file"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["plan.yaml", "child.py", out])

@@ -9,6 +9,8 @@ with the right frame count and size, and its points move from p0 to p1.
 
 from __future__ import annotations
 
+import importlib.util
+
 import cv2
 import numpy as np
 import pytest
@@ -357,3 +359,100 @@ def test_cli_render_bad_input(plan_files, tmp_path, case):
     assert r.stdout == ""
     assert not out.exists() and not c.with_suffix(".png").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.csv", "plan.yaml"]  # nothing else written
+
+
+# --- animation: what the still picture has, and the video codec (issue 20) ----------------------------
+
+
+def _longest_run(row: np.ndarray) -> int:
+    """Length of the longest run of True in a boolean row."""
+    best = cur = 0
+    for v in row:
+        cur = cur + 1 if v else 0
+        best = max(best, cur)
+    return best
+
+
+def _legend_x(anim) -> int:
+    """Canvas x where the legend column starts (after the image panel, the camera views and the gaps)."""
+    cam_w = anim.cam.W + 6 if anim.cam is not None else 0
+    return anim.panel.width + 6 + cam_w
+
+
+def test_animation_has_the_legend_scale_bars_and_the_goal_image(plans, scene):
+    p = plans["cmin"]
+    anim = an.Animation(p, K=scene.K, fps=5, seconds=0.4, hold_s=0.0)
+    frame = anim.frame(0.0)
+    assert frame.shape == anim.shape and len(anim) == 3
+    legend = frame[:, _legend_x(anim):]
+    assert legend.shape[1] > 150
+    for i in range(p.m):  # the points' colour key
+        assert (np.abs(legend.astype(int) - np.array(fg.point_colour(i))).max(axis=2) <= 2).any(), i
+    # scale bars: a black run of 100 image px (the image panel's scale), and the camera views' bar
+    black = (legend.max(axis=2) < 40)
+    runs = {_longest_run(r) for r in black}
+    assert any(abs(n - round(100 * anim.panel.scale)) <= 3 for n in runs), sorted(runs)[-5:]
+    assert len([n for n in runs if n >= 20]) >= 2
+    # the goal image, faded, under the paths
+    goal = np.zeros((p.image_size[1], p.image_size[0]), np.uint8)
+    dark = an.Animation(p, K=scene.K, fps=5, seconds=0.4, hold_s=0.0, background=goal).frame(0.0)
+    a = anim.panel.to_canvas(np.array([p.fov.u_min + 5.0, p.fov.v_min + 5.0])).astype(int)
+    assert int(dark[a[1], a[0]].mean()) < int(frame[a[1], a[0]].mean()) - 50
+    no_k = an.Animation(p, fps=5, seconds=0.4)  # without K: no camera views, the legend all the same
+    assert no_k.cam is None and no_k.shape[1] < anim.shape[1]
+    assert (no_k.frame(0.0)[:, _legend_x(no_k):].max(axis=2) < 40).any()
+
+
+def test_animation_goal_crosses_stay_above_the_discs(plans, scene):
+    """At the end every point sits on its goal: the cross (white halo) is drawn over the disc, not under it."""
+    p = plans["cmin"]
+    anim = an.Animation(p, K=scene.K, fps=5, seconds=0.4, hold_s=0.0)
+    last = anim.frame(float(p.T - 1))
+    goals = anim.q[-1]
+    for i in range(p.m):
+        if min(np.linalg.norm(goals[j] - goals[i]) for j in range(p.m) if j != i) < 14:
+            continue  # another point's marks overlap this one
+        x, y = (int(round(v)) for v in goals[i])
+        win = last[y - 3:y + 4, x - 3:x + 4].astype(int)
+        assert (win.min(axis=2) >= 235).any(), f"point {i}: no cross over the disc"
+        assert _near(last, goals[i], fg.point_colour(i)), i
+
+
+def _video_codec_name(path) -> str:
+    av = pytest.importorskip("av")
+    with av.open(str(path)) as box:
+        return box.streams.video[0].codec_context.name
+
+
+def _decoded_frames(path) -> int:
+    cap = cv2.VideoCapture(str(path))
+    n = 0
+    while cap.grab():
+        n += 1
+    cap.release()
+    return n
+
+
+def test_cli_render_mp4_is_h264_with_the_video_extra(plan_files, tmp_path):
+    pytest.importorskip("av")
+    if not an.h264_available():
+        pytest.skip("this PyAV's FFmpeg has no libx264")
+    y, _ = plan_files
+    out = tmp_path / "plan.mp4"
+    r = _cli(["render", str(y), "--animate", str(out), "--fps", "10", "--seconds", "1"])
+    assert r.exit_code == 0, r.stderr
+    assert "21 frames at 10 fps (2.1 s), H.264," in r.stderr
+    assert _video_codec_name(out) == "h264"
+    assert _decoded_frames(out) == 21  # every frame decodes
+
+
+def test_cli_render_mp4_without_pyav_is_mpeg4_and_says_so(plan_files, tmp_path, monkeypatch):
+    monkeypatch.setattr(an, "h264_available", lambda: False)
+    y, _ = plan_files
+    out = tmp_path / "plan.mp4"
+    r = _cli(["render", str(y), "--animate", str(out), "--fps", "10", "--seconds", "1"])
+    assert r.exit_code == 0, r.stderr
+    assert "MPEG-4 part 2 (install the extra 'video' for H.264)" in r.stderr
+    assert _decoded_frames(out) == 21
+    if importlib.util.find_spec("av") is not None:
+        assert _video_codec_name(out) == "mpeg4"
