@@ -84,6 +84,10 @@ def simulate(geometry_path, algorithms, zeta_error, depth_noise, noise_px, gain,
         from ibvsplan.sim import ControllerConfig, world_from_geometry, world_from_scene
         from ibvsplan.sim.experiment import format_table, run_experiment
 
+        if out_dir is not None:  # a file, an unwritable folder: refused before the simulation, not after it
+            from ibvsplan.io.atomic import ensure_dir
+
+            ensure_dir(out_dir)
         cfg = ControllerConfig(gain=gain, dt=dt, interaction=interaction, feed_forward=feed_forward,
                                zeta_error=zeta_error, noise_px=noise_px, seed=seed, duration_s=duration)
         geom = None
@@ -131,10 +135,8 @@ def write_outputs(exp, out_dir: str, edges=()) -> list[str]:  # noqa: ANN001 - E
 
     import numpy as np
 
-    from ibvsplan.io.atomic import write_text_atomic
+    from ibvsplan.io.atomic import ensure_dir, write_text_atomic
     from ibvsplan.sim.experiment import TABLE_COLUMNS, summary_rows
-
-    from ibvsplan.io.atomic import ensure_dir
 
     out = ensure_dir(out_dir)
     files: list[str] = []

@@ -379,7 +379,7 @@ CASES = [
 ]
 
 
-# issue 20: outputs of render --animate
+# issue 20: outputs of render --animate, simulate --out (before the work)
 CASES += [
     ("render_animation_is_the_picture", _render("plan.yaml", None, "--animate", "fig.png"), 3,
      "--animate names the same file as the picture"),
@@ -388,6 +388,8 @@ CASES += [
                                                  "--fps", "120"), 2, "12,000,121 frames"),
     ("render_gif_too_big_for_memory", _render("plan.yaml", None, "--animate", "a.gif", "--seconds", "600"), 2,
      "GiB of memory"),
+    ("simulate_out_is_a_file", lambda kit, d: ((d / "sim").write_text("x"), ["simulate", "--out", "sim"])[1], 3,
+     "cannot create output directory"),
 ]
 
 
@@ -725,6 +727,21 @@ def test_permission_denied_bag_is_an_input_error(kit):
         assert r.stderr.splitlines() == ["error: plan[x.db3]: cannot read bag (Permission denied) [x.db3]; check the file's permissions"]
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+def test_simulate_out_file_is_refused_before_the_simulation(tmp_path, monkeypatch):
+    """`simulate --out FILE` was refused only after the whole simulation ran (issue 20)."""
+    import ibvsplan.sim.experiment as experiment
+
+    def must_not_run(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        raise AssertionError("the simulation ran before --out was checked")
+
+    monkeypatch.setattr(experiment, "run_experiment", must_not_run)
+    (tmp_path / "sim").write_text("x")
+    r = invoke(["simulate", "--out", "sim"], tmp_path)
+    assert r.exit_code == 3, r.stderr
+    assert r.stderr.startswith("error: simulate[replica]: cannot create output directory") and "[sim]" in r.stderr
+    assert (tmp_path / "sim").read_text() == "x"
 
 
 ANIMATION_UNDER_FSIZE = """
