@@ -10,10 +10,15 @@ OUT    ?= demo_out
 
 .PHONY: install demo test bench datasets pipeline images interop clean
 
+# setuptools' editable install of the mapped folder cli/ -> ibvsplan.cli uses a meta path finder and says so
+# with a boxed "Editable installation ... be careful with folders ... same name as your package" notice: the
+# layout is deliberate (no top-level `cli` on sys.path), so the notice is filtered (PIP_ENV)
+PIP_ENV := PYTHONWARNINGS="ignore:Editable installation"
+
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,video]'
+	$(PIP_ENV) $(BIN)/python -m pip install --quiet -e '.[test,video]'
 	touch $@
 
 install: $(STAMP)
@@ -49,7 +54,7 @@ INTEROP := .venv-interop
 $(INTEROP)/.installed-stamp: pyproject.toml
 	$(PYTHON) -m venv $(INTEROP)
 	$(INTEROP)/bin/python -m pip install --quiet --upgrade pip
-	$(INTEROP)/bin/python -m pip install --quiet -e '.[test,interop]'
+	$(PIP_ENV) $(INTEROP)/bin/python -m pip install --quiet -e '.[test,interop]'
 	touch $@
 
 interop: $(INTEROP)/.installed-stamp
