@@ -456,3 +456,49 @@ def test_cli_render_mp4_without_pyav_is_mpeg4_and_says_so(plan_files, tmp_path, 
     assert _decoded_frames(out) == 21
     if importlib.util.find_spec("av") is not None:
         assert _video_codec_name(out) == "mpeg4"
+
+
+# --- simulate pictures (issue 20): which tracked path is which, and the planned camera path visible -------
+
+
+def _colour_fraction(img, pts, colour, tol=30) -> float:
+    """Fraction of the canvas points ``pts`` (n, 2) whose pixel is within ``tol`` of ``colour``."""
+    hits = [_near(img, q, colour, tol) for q in pts if np.all(np.isfinite(q))]
+    return float(np.mean(hits))
+
+
+def test_simulated_paths_are_solid_in_the_points_colour_and_the_plan_dashed(plans):
+    p = plans["b"]
+    panel = fg.ImagePanel(p.image_size, p_all=p.p_px, scale=1.0)
+    fine = np.linspace(0, p.T - 1, 400)
+
+    def drawn(sim):  # noqa: ANN001, ANN202
+        img = panel.canvas()
+        panel.draw_frame(img, fov_full=p.fov_full, fov=p.fov)
+        panel.draw_paths(img, p.p_px, ids=list(p.ids), sim_p_px=sim, arrows=False, markers=False, labels=False)
+        return img
+
+    def along(a, i):  # noqa: ANN001, ANN202 - canvas px along point i's path, ends cut (markers, crossings)
+        xy = np.stack([np.interp(fine, np.arange(p.T), a[:, i, k]) for k in range(2)], axis=1)
+        return panel.to_canvas(xy)[20:-20]
+
+    tracked = drawn(p.p_px)  # tracked exactly on the plan: the solid line shows through the dashes
+    plan_only = drawn(p.p_px + 1e4)  # a tracked path off the canvas: the plan alone, as the simulation draws it
+    for i in range(p.m):
+        assert _colour_fraction(tracked, along(p.p_px, i), fg.point_colour(i), tol=60) > 0.9, i  # was thin black
+        planned = _colour_fraction(plan_only, along(p.p_px, i), fg.point_colour(i), tol=25)
+        assert 0.2 < planned < 0.8, (i, planned)  # dashed (was solid)
+
+
+def test_planned_camera_path_is_drawn_over_the_simulated_one(plans, scene):
+    p = plans["cmin"]
+    C, _ = fg.plan_camera_path(p, scene.K)
+    colour = np.array(fg.COLOURS["cmin"])
+
+    def planned_pixels(img) -> int:
+        cam = img[img.shape[0] // 2:]  # the camera views under the image panel
+        return int((np.abs(cam.astype(int) - colour).max(axis=2) <= 10).sum())
+
+    alone = planned_pixels(fg.plan_figure(p, K=scene.K))
+    tracked_on_it = planned_pixels(fg.plan_figure(p, K=scene.K, sim_p_px=p.p_px, sim_centre_0=C))
+    assert tracked_on_it > 0.25 * alone, (tracked_on_it, alone)  # was hidden under the simulated path

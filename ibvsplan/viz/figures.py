@@ -16,6 +16,7 @@ Everything is deterministic (same input -> same pixels -> same PNG bytes for one
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
@@ -541,13 +542,14 @@ class ImagePanel:
                 _polyline(img, q[0, [a, b]], MID, 1, dashed=True, dash=5)
                 _polyline(img, q[-1, [a, b]], MID, 1)
         lw = 2
-        for i in range(m):
+        sim = sim_p_px is not None
+        for i in range(m):  # with a simulation: the plan dashed, the tracked path solid over it, both in the point's colour
             _polyline(img, q[:, i], WHITE, lw + 2)
-            _polyline(img, q[:, i], point_colour(i), lw, dashed=point_dashed(i), dash=9)
-        if sim_p_px is not None:
+            _polyline(img, q[:, i], point_colour(i), lw, dashed=sim or point_dashed(i), dash=12 if sim else 9)
+        if sim:
             s = self.to_canvas(np.asarray(sim_p_px, float))
             for i in range(min(m, s.shape[1])):
-                _polyline(img, s[:, i], SIM_COLOUR, 1)
+                _polyline(img, s[:, i], point_colour(i), 1)
         if arrows:
             for i in range(m):
                 _arrows_along(img, q[:, i], point_colour(i), every_px=170.0 * max(self.scale, 0.5),
@@ -633,7 +635,7 @@ def image_legend_items(*, fov_full: bool, fov: bool, edges: bool, sim: bool, pat
         ("cross", "goal (tau = 1)", DARK),
     ]
     if sim:
-        items.append(("thin", "simulated IBVS (tracked)", SIM_COLOUR))
+        items += [("dash", "planned (dashed)", DARK), ("thin", "simulated IBVS, tracked (solid)", DARK)]
     if edges:
         items += [("dash", "object at the start", MID), ("thin", "object at the goal", MID)]
     if fov_full:
@@ -679,7 +681,8 @@ def draw_image_paths(
     """Image-space paths (T, m, 2) of every point (paper Fig. 6a/7a) as a BGR image.
 
     ``fov_full`` is drawn dark grey, the margin band between it and ``fov`` shaded, ``fov`` pink.
-    ``sim_p_px`` (N, m, 2): simulated (tracked) paths, thin black over the plan.  ``lines``: text lines at
+    ``sim_p_px`` (N, m, 2): simulated (tracked) paths, solid and thin in each point's colour over the plan,
+    which is then drawn dashed.  ``lines``: text lines at
     the end of the legend (or under the title without a legend).  ``scale``: canvas px per image px
     (default :func:`auto_scale`: small images are drawn larger, large ones smaller).
     """
@@ -721,6 +724,7 @@ class CameraPath:
     colour: tuple[int, int, int] = DARK
     frame_taus: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     dashed: bool = False
+    thickness: int = 0  # line width in px; 0: 2 (solid) or 1 (dashed)
 
 
 def plan_camera_path(plan, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - Plan
@@ -908,7 +912,7 @@ class CameraViews:
                 P = self.project(k, c)
                 if not cp.dashed:
                     _polyline(img, P, WHITE, 4)
-                _polyline(img, P, cp.colour, 1 if cp.dashed else 2, dashed=cp.dashed)
+                _polyline(img, P, cp.colour, cp.thickness or (1 if cp.dashed else 2), dashed=cp.dashed)
                 if not cp.dashed:
                     _arrows_along(img, P, cp.colour, every_px=150.0, size=10.0, max_n=3)
         if markers:
@@ -1066,8 +1070,10 @@ def plan_figure(
     ref = np.stack([C[0], C[-1]]) if reference_a is None else np.asarray(reference_a, float)
     paths = [CameraPath("straight line (algorithm a)", ref, colour=COLOURS["a"], dashed=True),
              CameraPath(f"camera centre: {name}", C, R, np.asarray(plan.tau), colour=COLOURS.get(name, PATH_BLUE))]
-    if sim_centre_0 is not None:
-        paths.append(CameraPath("simulated IBVS", np.asarray(sim_centre_0, float), colour=SIM_ORANGE))
+    if sim_centre_0 is not None:  # the plan dashed, drawn over the tracked path (it hid under it)
+        tracked = CameraPath("simulated IBVS (tracked)", np.asarray(sim_centre_0, float), colour=SIM_ORANGE)
+        paths = [paths[0], tracked, dataclasses.replace(paths[1], name=f"{paths[1].name} (planned)", dashed=True,
+                                                                 thickness=2)]
     length = float(np.linalg.norm(np.diff(C, axis=0), axis=1).sum())
     width = max(top.shape[1], 980)
     bottom = draw_camera_paths(paths, size=(width, max(400, width * 9 // 20)),
