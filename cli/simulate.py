@@ -84,10 +84,6 @@ def simulate(geometry_path, algorithms, zeta_error, depth_noise, noise_px, gain,
         from ibvsplan.sim import ControllerConfig, world_from_geometry, world_from_scene
         from ibvsplan.sim.experiment import format_table, run_experiment
 
-        if out_dir is not None:  # a file, an unwritable folder: refused before the simulation, not after it
-            from ibvsplan.io.atomic import ensure_dir
-
-            ensure_dir(out_dir)
         cfg = ControllerConfig(gain=gain, dt=dt, interaction=interaction, feed_forward=feed_forward,
                                zeta_error=zeta_error, noise_px=noise_px, seed=seed, duration_s=duration)
         geom = None
@@ -113,6 +109,8 @@ def simulate(geometry_path, algorithms, zeta_error, depth_noise, noise_px, gain,
                 world = dataclasses.replace(world, margins=Margins.parse(margin))
             edges = sc.edges
             what = f"paper replica ({sc.distance_m * 100:.1f} cm, {sc.rotation_deg:.1f} deg)"
+        if out_dir is not None:  # a file, an unwritable folder: refused before the simulation, not after it
+            _check_out_dir(out_dir)
         exp = run_experiment(world, algorithms, cfg, geometry=geom, depth_noise=depth_noise,
                              margin=world.margins, samples=samples, fig8=fig8, with_baseline=with_baseline)
         info(f"{label}: {what}, margins {world.margins.as_tuple()} px, gain {gain:g}/s, dt {dt:g} s, "
@@ -125,6 +123,23 @@ def simulate(geometry_path, algorithms, zeta_error, depth_noise, noise_px, gain,
         click.echo(format_table(exp))
 
     run(work, label)
+
+
+def _check_out_dir(out_dir: str) -> None:
+    """InputError (exit 3) when --out cannot become the output folder: a file, or under a folder that cannot be
+    written (nothing is created here: the folder is made when the outputs are written)."""
+    import os
+    from pathlib import Path
+
+    from ibvsplan.errors import InputError
+
+    p = Path(out_dir)
+    if p.exists() and not p.is_dir():
+        raise InputError("--out names a file, not a folder", where=out_dir, hint="give a folder for the outputs")
+    base = p if p.exists() else next((a for a in p.absolute().parents if a.exists()), Path("/"))
+    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
+        raise InputError(f"cannot create the output folder ({base} is not a writable folder)", where=out_dir,
+                         hint="give a writable --out folder")
 
 
 def write_outputs(exp, out_dir: str, edges=()) -> list[str]:  # noqa: ANN001 - Experiment

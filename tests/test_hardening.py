@@ -389,7 +389,9 @@ CASES += [
     ("render_gif_too_big_for_memory", _render("plan.yaml", None, "--animate", "a.gif", "--seconds", "600"), 2,
      "GiB of memory"),
     ("simulate_out_is_a_file", lambda kit, d: ((d / "sim").write_text("x"), ["simulate", "--out", "sim"])[1], 3,
-     "cannot create output directory"),
+     "--out names a file, not a folder"),
+    ("simulate_out_under_a_file", lambda kit, d: ((d / "f").write_text("x"), ["simulate", "--out", "f/sim"])[1], 3,
+     "cannot create the output folder"),
 ]
 
 
@@ -740,7 +742,7 @@ def test_simulate_out_file_is_refused_before_the_simulation(tmp_path, monkeypatc
     (tmp_path / "sim").write_text("x")
     r = invoke(["simulate", "--out", "sim"], tmp_path)
     assert r.exit_code == 3, r.stderr
-    assert r.stderr.startswith("error: simulate[replica]: cannot create output directory") and "[sim]" in r.stderr
+    assert r.stderr.startswith("error: simulate[replica]: --out names a file, not a folder [sim]"), r.stderr
     assert (tmp_path / "sim").read_text() == "x"
 
 
