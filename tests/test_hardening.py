@@ -275,8 +275,10 @@ CASES = [
     ("geometry_is_a_directory", lambda kit, d: ((d / "gdir.yaml").mkdir(), ["plan", "--geometry", "gdir.yaml", "-o", OUT])[1],
      3, "is a directory"),
     ("geometry_billion_laughs", _geom(BILLION_LAUGHS), 3, "aliases"),
-    ("geometry_one_alias", lambda kit, d: _geom(_geometry_yaml(kit).replace("image_size: [640, 480]", "s: &s [640, 480]\nimage_size: *s"))(kit, d),
-     3, "aliases"),
+    ("geometry_aliases_over_the_bound", lambda kit, d: _geom(_geometry_yaml(kit) + "x: &x [" + ", ".join(["1"] * 1000) + "]\n"
+                                                             + "y: [" + ", ".join(["*x"] * 1200) + "]\n")(kit, d),
+     3, "aliases that expand to more than 1,000,000 nodes"),
+    ("geometry_recursive_alias", lambda kit, d: _geom(_geometry_yaml(kit) + "x: &x [1, *x]\n")(kit, d), 3, "recursive YAML alias"),
     ("geometry_nested_10000", _geom("p0: " + "[" * 10000 + "]" * 10000 + "\n"), 3, "not valid YAML"),
     ("geometry_binary_garbage", _geom(bytes(range(256)) * 4), 3, "not UTF-8"),
     ("geometry_empty", _geom(""), 3, "must be a YAML mapping"),
@@ -403,7 +405,29 @@ OK_CASES = [
     ("G_times_-3", lambda kit, d: _geom_kit(G=(np.asarray(kit["geom_dict"]["G"]) * -3).tolist())(kit, d)),
     ("stdout_csv", lambda kit, d: (_copy(kit, d, "g.yaml"), ["plan", "--geometry", "g.yaml", "-o", "-"])[1]),
     ("render_csv_without_size", _render("plan.csv")),
+    # issue 20: files written by PyYAML's own yaml.safe_dump from shared lists carry aliases (&id001 / *id001)
+    ("geometry_safe_dump_aliases", lambda kit, d: _geom(_safe_dump_shared(kit["geom_dict"], "image_size"))(kit, d)),
+    ("plan_safe_dump_aliases", lambda kit, d: _render("p.yaml", _safe_dump_shared(_plan_dict(kit), "fov"))(kit, d)),
 ]
+
+
+def _safe_dump_shared(d: dict, key: str) -> str:
+    """``yaml.safe_dump`` of ``d`` with ``d[key]`` also under another key (the same list object): an alias."""
+    import yaml
+
+    from ibvsplan.io.yamlio import to_plain
+
+    plain = to_plain(d)
+    plain[f"{key}_again"] = plain[key]
+    text = yaml.safe_dump(plain, sort_keys=False)
+    assert "&id001" in text and "*id001" in text
+    return text
+
+
+def _plan_dict(kit) -> dict:  # noqa: ANN001
+    import yaml
+
+    return yaml.safe_load((kit["dir"] / "plan.yaml").read_text())
 
 
 def snapshot(d: Path) -> dict:
@@ -791,3 +815,22 @@ def test_animation_past_the_file_size_limit_is_exit_3_and_keeps_the_old_file(kit
     assert "(File too large)" in lines[0] or "was cut short" in lines[0], lines
     assert (tmp_path / out).read_bytes() == b"the earlier file"
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["plan.yaml", "child.py", out])
+
+
+def test_yaml_aliases_are_bounded_by_the_nodes_they_add():
+    """Aliases are accepted (yaml.safe_dump writes them for shared lists) up to a bound on the nodes they add
+    when expanded, counted on the parser's events before anything is built (issue 20)."""
+    from ibvsplan.errors import InputError
+    from ibvsplan.io.yamlio import MAX_ALIAS_NODES, alias_expansion, parse_yaml
+
+    assert alias_expansion("a: [1, 2]\nb: '*x'\n") == 0
+    assert alias_expansion("a: &x [1, 2, 3]\nb: *x\nc: *x\n") == 2 * 3  # a list of 4 nodes, twice for 1 alias node
+    nested = "a: &x [1, 2]\nb: &y [*x, *x]\nc: *y\n"  # y is 7 nodes once expanded: 2 + 2 added, then c adds 6
+    assert alias_expansion(nested, limit=10) == 10
+    with pytest.raises(InputError, match="expand to more than 9 nodes"):
+        alias_expansion(nested, limit=9)
+    assert parse_yaml(nested, "n.yaml", allow_aliases=False) == {"a": [1, 2], "b": [[1, 2], [1, 2]],
+                                                                 "c": [[1, 2], [1, 2]]}
+    with pytest.raises(InputError, match=f"more than {MAX_ALIAS_NODES:,} nodes") as e:
+        parse_yaml(BILLION_LAUGHS, "b.yaml", allow_aliases=False)
+    assert e.value.where.startswith("b.yaml:")

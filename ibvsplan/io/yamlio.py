@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["to_plain", "dump_yaml", "load_yaml_file", "parse_yaml", "read_text_file", "max_file_bytes", "has_aliases",
-           "DEFAULT_MAX_FILE_MB"]
+           "alias_expansion", "DEFAULT_MAX_FILE_MB", "MAX_ALIAS_NODES"]
 
 
 def to_plain(x: Any) -> Any:
@@ -119,18 +119,69 @@ def has_aliases(text: str) -> bool:
     return any(isinstance(ev, yaml.AliasEvent) for ev in yaml.parse(text, Loader=_loader()))
 
 
+#: nodes that aliases may add to a document of ibvsplan's formats (an alias adds the nodes of what it names,
+#: nested aliases included).  ``yaml.safe_dump`` writes a list or mapping used twice as ``&id001`` /
+#: ``*id001``: such a file adds a few nodes per alias; a "billion laughs" of 300 bytes would add 3.5e9.
+MAX_ALIAS_NODES = 1_000_000
+
+
+def alias_expansion(text: str, where: str = "<yaml>", what: str = "YAML file", limit: int = MAX_ALIAS_NODES) -> int:
+    """Nodes the aliases of YAML ``text`` add when expanded (0 without aliases), counted on the parser's events
+    (nothing is built); InputError (exit 3) as soon as the count passes ``limit``, or for an alias inside the
+    node it names (a recursive structure, infinite when expanded).  Malformed YAML raises yaml.YAMLError."""
+    if "*" not in text:
+        return 0
+    import yaml
+
+    added = 0
+    sizes: dict[str, int] = {}  # anchor -> nodes of the node it names (aliases in it expanded)
+    stack: list[list] = []  # open collections: [anchor, nodes so far]
+    for ev in yaml.parse(text, Loader=_loader()):
+        n = 0
+        if isinstance(ev, yaml.CollectionStartEvent):
+            stack.append([ev.anchor, 1])
+            continue
+        if isinstance(ev, yaml.CollectionEndEvent):
+            anchor, n = stack.pop()
+            if anchor is not None:
+                sizes[anchor] = n
+        elif isinstance(ev, yaml.ScalarEvent):
+            n = 1
+            if ev.anchor is not None:
+                sizes[ev.anchor] = 1
+        elif isinstance(ev, yaml.AliasEvent):
+            if any(a == ev.anchor for a, _ in stack):
+                raise InputError(f"{what} uses a recursive YAML alias (*{ev.anchor} inside &{ev.anchor})",
+                                 where=_line(where, ev), hint="write the values out")
+            n = sizes.get(ev.anchor, 1)  # an undefined alias: the loader reports it
+            added += n - 1
+            if added > limit:
+                raise InputError(f"{what} uses YAML aliases that expand to more than {limit:,} nodes",
+                                 where=_line(where, ev),
+                                 hint="write the values out (a file written by ibvsplan has no aliases)")
+        if stack:
+            stack[-1][1] += n
+    return added
+
+
+def _line(where: str, ev) -> str:  # noqa: ANN001 - a yaml event
+    mark = getattr(ev, "start_mark", None)
+    return f"{where}:{mark.line + 1}" if mark is not None else str(where)
+
+
 def parse_yaml(text: str, where: str, what: str = "YAML file", *, allow_aliases: bool = True) -> Any:
     """Parse YAML ``text`` safely (libyaml's safe loader); InputError (exit 3) with the line when malformed.
 
-    ``allow_aliases=False`` refuses aliases before anything is built: a "billion laughs" document of a
-    few hundred bytes expands to gigabytes, and ibvsplan's own files never use them.
+    ``allow_aliases=False`` (ibvsplan's formats, files from anywhere): aliases are accepted (``yaml.safe_dump``
+    writes them for shared lists) as long as they add at most :data:`MAX_ALIAS_NODES` nodes, counted before
+    anything is built (:func:`alias_expansion`): a "billion laughs" document of a few hundred bytes, which
+    would expand to gigabytes, is refused at once.  ``allow_aliases=True``: no bound (trusted text).
     """
     import yaml
 
     try:
-        if not allow_aliases and has_aliases(text):
-            raise InputError(f"{what} uses YAML aliases (*name), which are not allowed here", where=where,
-                             hint="write the values out (a file written by ibvsplan has no aliases)")
+        if not allow_aliases:
+            alias_expansion(text, where, what)
         return yaml.load(text, Loader=_loader())
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -143,5 +194,5 @@ def parse_yaml(text: str, where: str, what: str = "YAML file", *, allow_aliases:
 
 def load_yaml_file(path: "str | os.PathLike[str]", what: str = "YAML file", *, allow_aliases: bool = True) -> Any:
     """Parse ``path`` (``-`` = stdin) as YAML; InputError (exit 3) if missing, too big (see
-    :func:`max_file_bytes`) or malformed; aliases refused with ``allow_aliases=False``."""
+    :func:`max_file_bytes`) or malformed; with ``allow_aliases=False`` aliases are bounded (:func:`parse_yaml`)."""
     return parse_yaml(read_text_file(path, what), str(path), what, allow_aliases=allow_aliases)
