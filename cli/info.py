@@ -1,4 +1,4 @@
-"""``ibvsplan info``: what a bag, an image or a camera file holds, before planning (as ``rosbag info``)."""
+"""``ibvsplan info``: what a bag, an image, a camera, plan or geometry file holds (as ``rosbag info``)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,8 @@ FORMATS = ("text", "yaml", "json")
               help="File to write ('-' = stdout); written atomically.")
 @max_pixels_option
 def info_cmd(inputs, fmt, output, max_pixels):
-    """Show what each INPUT holds: a ROS bag, an image file or a camera calibration file.
+    """Show what each INPUT holds: a ROS bag, an image file, a camera calibration
+    file, or a plan or geometry file written by ibvsplan.
 
     A bag is a ROS1 .bag, a ROS2 bag folder or a lone .db3/.mcap; a folder that
     is not a bag stands for the bags inside it (as in `batch`); '-' reads input
@@ -32,7 +33,9 @@ def info_cmd(inputs, fmt, output, max_pixels):
     topic `plan` picks by default (or "ambiguous: give --topic"); CameraInfo
     topics (calibrated or K[0] = 0, distortion model, size); other topics.  For
     an image: size, channels, bit depth.  For a camera file (--camera formats):
-    K, distortion model, image size.
+    K, distortion model, image size.  For a YAML plan: algorithm, samples,
+    points, visibility and clearance, timing, rotation.  For a geometry file:
+    points, rotation theta, the estimation's route and calibration.
 
     \b
     Example:
@@ -41,6 +44,7 @@ def info_cmd(inputs, fmt, output, max_pixels):
       ibvsplan info run_db3/ -f json | jq -r '.inputs[0].default_topic'
       find runs -name '*.bag' | ibvsplan info -
       ibvsplan info initial.png calib.yaml
+      ibvsplan info geometry.yaml plan.yaml
 
     Data goes to stdout (or -o FILE), errors to stderr, one line per bad input
     (error: info[INPUT]: ...); the other inputs are still listed.  Exit code 0 when

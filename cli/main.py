@@ -15,7 +15,7 @@ COMMANDS = {
     "simulate": ("ibvsplan.cli.simulate", "simulate", "Closed-loop IBVS simulation of plans (paper replica by default)."),
     "render": ("ibvsplan.cli.render", "render", "Draw a plan: image paths over the goal image, camera path."),
     "demo": ("ibvsplan.cli.demo", "demo", "Run the paper-replica scene through every algorithm."),
-    "info": ("ibvsplan.cli.info", "info_cmd", "Show what a bag, image or camera file holds (topics, rates, encodings)."),
+    "info": ("ibvsplan.cli.info", "info_cmd", "Show what a bag, image, camera, plan or geometry file holds."),
 }
 
 

@@ -244,3 +244,54 @@ def test_shared_spot_bags(shared_data):
                      (d / "qoi_image_transport" / "compressed.bag", "QOI")):
         (t,) = describe(bag)["image_topics"]
         assert t["decodable"] is False and why in t["decode_error"]
+
+
+# --- ibvsplan's own files (issue 20: a plan was listed as a "camera file ... image size: not given") --------
+
+
+def test_a_yaml_plan_is_described_as_a_plan(tmp_path):
+    from ibvsplan.core.planner import plan
+    from ibvsplan.io.plan_file import write_plan
+    from ibvsplan.synthetic import paper_replica
+
+    sc = paper_replica()
+    p = plan(sc.geometry(), algorithm="b", samples=31, margin=sc.margins, duration=5.0)
+    write_plan(p, tmp_path / "plan.yaml")
+    d = describe(tmp_path / "plan.yaml")
+    assert d["kind"] == "plan" and d["algorithm"] == "b"
+    assert (d["samples"], d["points"], d["width"], d["height"]) == (31, 8, 640, 480)
+    assert d["visible"] is p.visible and d["min_clearance_px"] == pytest.approx(p.min_clearance_px)
+    assert d["theta_deg"] == pytest.approx(sc.rotation_deg, abs=0.05) and d["duration_s"] == pytest.approx(5.0)
+    assert d["margins"] == {"left": 100.0, "right": 100.0, "top": 100.0, "bottom": 50.0}
+    r = invoke(tmp_path / "plan.yaml")
+    assert r.exit_code == 0, r.stderr
+    assert "kind:       plan (algorithm b)" in r.stdout and "31 x 8 points, image 640x480, 5 s" in r.stdout
+    assert f"visible:    yes, min FOV clearance {p.min_clearance_px:.2f} px (margins 100,100,100,50 px)" in r.stdout
+    assert "camera file" not in r.stdout and "not given" not in r.stdout
+
+
+def test_a_geometry_file_is_described_as_a_geometry(tmp_path):
+    import dataclasses
+
+    from ibvsplan.io.geometry_file import save_geometry
+    from ibvsplan.synthetic import paper_replica
+
+    sc = paper_replica()
+    g = sc.geometry(zeta=1.0)
+    save_geometry(dataclasses.replace(g, K=None), tmp_path / "bare.yaml")
+    est = {"features": "sift", "matches": 40, "inliers": 38, "route": "essential", "method": "self-calibrated",
+           "focal_source": "self-calibration"}
+    save_geometry(dataclasses.replace(g, K=sc.K, meta={"estimation": est}), tmp_path / "est.yaml")
+    bare = describe(tmp_path / "bare.yaml")
+    assert bare["kind"] == "geometry" and (bare["points"], bare["width"], bare["height"]) == (8, 640, 480)
+    assert bare["theta_deg"] == pytest.approx(sc.rotation_deg, abs=1e-6)  # G's angle is the scene's rotation
+    assert bare["K"] is None and bare["calibration"] is None and bare["route"] is None
+    d = describe(tmp_path / "est.yaml")
+    assert (d["route"], d["method"], d["calibration"], d["matches"], d["inliers"]) == \
+        ("essential", "self-calibrated", "self-calibration", 40, 38)
+    assert (d["fx"], d["cx"]) == (pytest.approx(sc.K[0, 0]), pytest.approx(sc.K[0, 2]))
+    text = format_text(d)
+    assert "kind:       geometry (8 points, image 640x480" in text and f"theta {sc.rotation_deg:.2f} deg" in text
+    assert "route:      essential (self-calibrated)" in text and "calibration: self-calibration: fx" in text
+    assert "sift, 40 matches, 38 inliers" in text
+    assert "calibration: none" in format_text(bare)

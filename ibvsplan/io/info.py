@@ -1,7 +1,8 @@
 """What an input holds, before planning: ``ibvsplan info`` (as ``rosbag info`` / ``ros2 bag info``).
 
 :func:`describe` returns a plain dict (no printing) for one input: a ROS bag (ROS1 ``.bag``, ROS2 bag
-folder, lone ``.db3``/``.mcap``), an image file or a camera calibration file (the ``--camera`` formats).
+folder, lone ``.db3``/``.mcap``), an image file, a camera calibration file (the ``--camera`` formats), or
+one of ibvsplan's own files: a YAML plan (``plan -o plan.yaml``) or a geometry file (``estimate``).
 :func:`expand` turns command-line inputs into the list to describe (a folder that is not a bag stands for
 the bags inside it, as ``batch`` expands it).  :func:`format_text` renders the human listing.
 
@@ -70,6 +71,14 @@ def describe(path: "str | os.PathLike[str]", max_pixels: "int | None" = None) ->
     suffix = p.suffix.lower()
     if suffix in _BAG_SUFFIXES:
         return describe_bag(p, max_pixels)
+    if suffix in (".yaml", ".yml"):  # ibvsplan's own files first: a plan or a geometry also has a K
+        from .plan_file import read_plan_metadata
+
+        meta = read_plan_metadata(p)
+        if meta is not None:
+            return describe_plan(p, meta)
+        if _is_geometry_file(p):
+            return describe_geometry(p)
     if suffix in CAMERA_SUFFIXES:
         return describe_camera(p)
     return describe_image(p, max_pixels)
@@ -138,6 +147,113 @@ def describe_camera(path: Path) -> dict[str, Any]:
 
     cam = load_camera(path)
     return {"path": str(path), "kind": "camera", **_camera_dict(cam)}
+
+
+# ---------------------------------------------------------------------------------------------
+# plan and geometry files (ibvsplan's own)
+
+
+def _is_geometry_file(path: Path) -> bool:
+    """A YAML mapping with a geometry's keys p0, p1, G, g (an OpenCV FileStorage camera file is no YAML 1.1)."""
+    from ..errors import IbvsplanError
+    from .yamlio import load_yaml_file
+
+    try:
+        d = load_yaml_file(path, "YAML file", allow_aliases=False)
+    except IbvsplanError:
+        return False
+    return isinstance(d, dict) and {"p0", "p1", "G", "g"} <= set(d)
+
+
+def _num(x: Any) -> "float | None":
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if np.isfinite(v) else None
+
+
+def describe_plan(path: Path, meta: dict[str, Any]) -> dict[str, Any]:
+    """``kind: plan`` (a YAML plan written by ``ibvsplan plan``, from its metadata only: the data columns are
+    not read): ``algorithm``, ``samples``, ``points``, ``width``, ``height``, ``visible``,
+    ``min_clearance_px``, ``max_image_step_px``, ``endpoint_residual_px``, ``margins``, ``theta_deg``,
+    ``duration_s``, ``has_K`` (render can draw its camera path)."""
+    size = meta.get("image_size") if isinstance(meta.get("image_size"), list) else [None, None]
+    margins = meta.get("margins") if isinstance(meta.get("margins"), dict) else None
+    return {
+        "path": str(path), "kind": "plan", "format_version": meta.get("format_version"),
+        "algorithm": meta.get("algorithm"), "samples": meta.get("samples"), "points": meta.get("points"),
+        "width": size[0] if len(size) == 2 else None, "height": size[1] if len(size) == 2 else None,
+        "visible": meta.get("visible"), "min_clearance_px": _num(meta.get("min_clearance_px")),
+        "max_image_step_px": _num(meta.get("max_image_step_px")),
+        "endpoint_residual_px": _num(meta.get("endpoint_residual_px")),
+        "margins": None if margins is None else {k: _num(v) for k, v in margins.items()},
+        "theta_deg": _num(meta.get("theta_deg")), "duration_s": _num(meta.get("duration_s")),
+        "has_K": meta.get("K") is not None,
+    }
+
+
+def describe_geometry(path: Path) -> dict[str, Any]:
+    """``kind: geometry`` (read and checked as ``plan --geometry`` would): ``points``, ``width``, ``height``,
+    ``theta_deg`` (G's rotation angle), ``route`` and ``method`` of the estimation that wrote it (null for a
+    geometry written otherwise), ``calibration`` (where K came from: ``focal_source`` of the estimation,
+    ``given`` for a K without an estimation report, null without K), ``K`` (fx, fy, cx, cy with it),
+    ``features``, ``matches``, ``inliers`` and ``pixels`` (``raw``/``undistorted``)."""
+    from ..core.interpolation import interpolate_G
+    from ..errors import GeometryError
+    from .geometry_file import load_geometry
+
+    geom = load_geometry(path)
+    est = geom.meta.get("estimation") if isinstance(geom.meta.get("estimation"), dict) else {}
+    try:
+        theta = interpolate_G(geom.G_0_from_1).theta_deg
+    except GeometryError:
+        theta = _num(est.get("theta_deg"))
+    d: dict[str, Any] = {
+        "path": str(path), "kind": "geometry", "points": int(geom.p0_px.shape[0]),
+        "width": int(geom.image_size[0]), "height": int(geom.image_size[1]), "theta_deg": theta,
+        "route": est.get("route"), "method": est.get("method"),
+        "calibration": None if geom.K is None else (est.get("focal_source") or "given"),
+        "features": est.get("features"), "matches": est.get("matches"), "inliers": est.get("inliers"),
+        "pixels": geom.meta.get("pixels", est.get("pixels")),
+    }
+    K = None if geom.K is None else np.asarray(geom.K, float)
+    d.update({"K": None if K is None else [float(v) for v in K.ravel()],
+              **({k: None for k in ("fx", "fy", "cx", "cy")} if K is None else
+                 {"fx": float(K[0, 0]), "fy": float(K[1, 1]), "cx": float(K[0, 2]), "cy": float(K[1, 2])})})
+    return d
+
+
+def _plan_lines(d: dict[str, Any]) -> list[str]:
+    vis = {True: "yes", False: "NO"}.get(d["visible"], "?")
+    m = d["margins"]
+    margins = "" if not m else " (margins " + ",".join(f"{v:g}" for v in m.values() if v is not None) + " px)"
+    timed = f", {d['duration_s']:g} s" if d["duration_s"] else ", untimed (tau)"
+
+    def px(v: "float | None", digits: int) -> str:
+        return "?" if v is None else f"{v:.{digits}f} px"
+
+    return [f"kind:       plan (algorithm {d['algorithm']})",
+            f"samples:    {d['samples']} x {d['points']} points, image {_size(d['width'], d['height'])}{timed}",
+            f"visible:    {vis}, min FOV clearance {px(d['min_clearance_px'], 2)}{margins}",
+            f"steps:      max image step {px(d['max_image_step_px'], 2)}, endpoint residual "
+            f"{px(d['endpoint_residual_px'], 3)}",
+            "rotation:   " + ("?" if d["theta_deg"] is None else f"theta {d['theta_deg']:.2f} deg"),
+            "camera:     " + ("K given (render draws the camera path)" if d["has_K"] else "no K")]
+
+
+def _geometry_lines(d: dict[str, Any]) -> list[str]:
+    est = ", ".join(x for x in (d["features"], d["matches"] is not None and f"{d['matches']} matches",
+                                d["inliers"] is not None and f"{d['inliers']} inliers") if x) or "-"
+    cal = "none (K not given)" if d["K"] is None else (
+        f"{d['calibration']}: fx {d['fx']:.6g}  fy {d['fy']:.6g}  cx {d['cx']:.6g}  cy {d['cy']:.6g}")
+    route = d["route"] or "-"
+    return [f"kind:       geometry ({d['points']} points, image {_size(d['width'], d['height'])}, "
+            f"{d['pixels'] or 'raw'} pixels)",
+            "rotation:   " + ("?" if d["theta_deg"] is None else f"theta {d['theta_deg']:.2f} deg"),
+            f"route:      {route}" + (f" ({d['method']})" if d["method"] else ""),
+            f"calibration: {cal}",
+            f"estimation: {est}"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -359,6 +475,10 @@ def format_text(d: dict[str, Any]) -> str:
         lines += [f"kind:       image ({d['format']}, {_bytes(d['size_bytes'])})",
                   f"size:       {d['width']}x{d['height']}, {d['channels']} channel{'s' if d['channels'] > 1 else ''}, "
                   f"{d['bit_depth']} bit ({d['dtype']})"]
+    elif kind == "plan":
+        lines += _plan_lines(d)
+    elif kind == "geometry":
+        lines += _geometry_lines(d)
     elif kind == "camera":
         lines += ["kind:       camera file",
                   f"K:          fx {d['fx']:g}  fy {d['fy']:g}  cx {d['cx']:g}  cy {d['cy']:g}",
