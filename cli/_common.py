@@ -57,22 +57,21 @@ def run(fn: Callable[[], T], label: str | None = None) -> T:
     from ibvsplan import _signals
 
     debug = bool(os.environ.get("IBVSPLAN_DEBUG"))
+    before = _signals.delivered()
     try:
         with warnings.catch_warnings():
             if not debug:
                 warnings.simplefilter("ignore")
-            return fn()
+            result = fn()
     except IbvsplanError as exc:
+        _exit_if_signalled(before, label)  # an interrupt a library turned into a failure of its own (exit 5)
         if os.environ.get("IBVSPLAN_DEBUG"):
             raise
         fail(exc, label)
     except KeyboardInterrupt:
-        click.echo(_labelled("error", "interrupted", label), err=True)
-        sys.exit(130)
+        _interrupted(signal_name="SIGINT", label=label)
     except Terminated:
-        click.echo(_labelled("error", "terminated (SIGTERM); outputs written so far are complete, nothing is "
-                                      "half-written", label), err=True)
-        sys.exit(143)
+        _interrupted(signal_name="SIGTERM", label=label)
     except (click.exceptions.Exit, click.ClickException, SystemExit):
         raise
     except BrokenPipeError:
@@ -91,18 +90,35 @@ def run(fn: Callable[[], T], label: str | None = None) -> T:
     except Exception as exc:  # noqa: BLE001 - last line of defence: one line, documented code
         if debug:
             raise
-        import signal
-
-        # Ctrl-C / SIGTERM that a library turned into its own error (pycolmap's import does)
-        if _signals.received() == signal.SIGINT:
-            click.echo(_labelled("error", "interrupted", label), err=True)
-            sys.exit(130)
-        if _signals.received() == signal.SIGTERM:
-            click.echo(_labelled("error", "terminated (SIGTERM); outputs written so far are complete, nothing is half-written", label), err=True)
-            sys.exit(143)
+        # Ctrl-C / SIGTERM that a library turned into its own error (pycolmap's import does), even one delivered
+        # before the work started (a command module's import)
+        _exit_if_signalled(before, label, any_time=True)
         click.echo(_labelled("error", f"internal error {exc.__class__.__name__}: {exc}; please report it "
                                       "(IBVSPLAN_DEBUG=1 shows the traceback)", label), err=True)
         sys.exit(EXIT_INTERNAL)
+    _exit_if_signalled(before, label)  # one swallowed on the way: the work ended, but it was interrupted
+    return result
+
+
+def _interrupted(signal_name: str, label: str | None) -> NoReturn:
+    if signal_name == "SIGTERM":
+        click.echo(_labelled("error", "terminated (SIGTERM); outputs written so far are complete, nothing is "
+                                      "half-written", label), err=True)
+        sys.exit(143)
+    click.echo(_labelled("error", "interrupted", label), err=True)
+    sys.exit(130)
+
+
+def _exit_if_signalled(before: int, label: str | None, any_time: bool = False) -> None:
+    """Exit 130 / 143 when a SIGINT / SIGTERM was delivered since ``_signals.delivered()`` was ``before`` (with
+    ``any_time``: at all): an interrupt is always 130, whatever a library made of the KeyboardInterrupt our
+    handler raised (its own error, a fallback path, nothing)."""
+    import signal
+
+    from ibvsplan import _signals
+
+    if _signals.delivered() != before or (any_time and _signals.received() is not None):
+        _interrupted("SIGTERM" if _signals.received() == signal.SIGTERM else "SIGINT", label)
 
 
 def check_with(target: str) -> Callable:

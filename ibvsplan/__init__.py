@@ -12,8 +12,7 @@ See README.md for conventions (frames, units, the scale zeta) and file formats.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+import importlib  # (no typing import: the console script imports this package first, keep it instant)
 
 __version__ = "0.1.0"
 
@@ -34,7 +33,7 @@ _LAZY = {
 __all__ = sorted(_LAZY) + ["__version__"]
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> "Any":  # noqa: F821 - typing.Any
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'ibvsplan' has no attribute {name!r}")

@@ -26,8 +26,8 @@ import signal
 import threading
 from typing import Callable, Iterator
 
-__all__ = ["Terminated", "install", "reassert", "quiet_exit_on_sigterm", "import_pycolmap", "received", "held",
-           "reraise_swallowed"]
+__all__ = ["Terminated", "install", "reassert", "quiet_exit_on_sigterm", "import_pycolmap", "received", "delivered",
+           "held", "reraise_swallowed"]
 
 _handler: "Callable | None" = None
 _received: "int | None" = None  # the last SIGINT/SIGTERM delivered to the CLI process (see received())
@@ -96,6 +96,12 @@ def reraise_swallowed() -> Iterator[None]:
     yield
     if _count != before and _received is not None and _held is None:
         _raise_for(_received)
+
+
+def delivered() -> int:
+    """How many SIGINT/SIGTERM our handlers have taken so far (compare two readings: was one delivered in
+    between, whatever became of the exception it raised?)."""
+    return _count
 
 
 def received() -> "int | None":

@@ -9,6 +9,7 @@ signal at a chosen point of the code (no timing): what a scheduler's SIGTERM doe
 from __future__ import annotations
 
 import csv
+import signal
 import subprocess
 import sys
 import textwrap
@@ -226,3 +227,133 @@ def test_after_install_no_thread_can_take_sigterm_and_it_still_arrives(tmp_path)
     assert lines[0].endswith("open []"), r.stdout
     assert lines[1] == "terminated at once", (r.stdout, r.stderr)
     assert "Aborted" not in r.stderr, r.stderr
+
+
+# --- Ctrl-C at any moment of `plan IMG IMG` is exit 130 (issue 20: exit 5 at 0.4 s, killed by the signal) ----
+
+# the child: SIGINT as in an interactive shell (a background job inherits it ignored), then "ready" once the
+# interpreter runs our code (its own start-up, before any code of ours, is not ours to handle), then the
+# console script's entry point
+CLI_CHILD = """
+import signal, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)
+print("ready", flush=True)
+{before}
+sys.argv = ["ibvsplan", *sys.argv[1:]]
+from ibvsplan._entry import main
+{call}
+"""
+
+
+def _cli_child(tmp_path: Path, args: list[str], before: str = "", call: str = "main()") -> subprocess.Popen:
+    script = tmp_path / "cli_child.py"
+    script.write_text(CLI_CHILD.format(before=textwrap.dedent(before), call=textwrap.dedent(call)))
+    p = subprocess.Popen([sys.executable, str(script), *args], cwd=tmp_path, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    return p
+
+
+@pytest.fixture(scope="module")
+def image_pair(tmp_path_factory):
+    import cv2
+
+    from ibvsplan.synthetic_images import render_pair
+
+    d = tmp_path_factory.mktemp("pair")
+    pair = render_pair("two_plane", "general", size=(320, 240))
+    cv2.imwrite(str(d / "a.png"), pair.img0)
+    cv2.imwrite(str(d / "b.png"), pair.img1)
+    return d
+
+
+def _check_outcome(rc: int, err: str, out: Path, label: str) -> str:
+    """130 with one 'interrupted' line (an output, if any, complete), or 0 with the complete output."""
+    assert rc in (0, 130), (rc, err)
+    if rc == 130:
+        assert err.splitlines()[-1] in ("error: interrupted", f"error: {label}: interrupted"), err
+        assert len([ln for ln in err.splitlines() if ln.startswith("error")]) == 1, err
+    else:
+        assert out.is_file() and "error" not in err, err
+    if out.is_file():  # atomic: never half-written
+        rows = out.read_text().splitlines()
+        assert rows[0].startswith("tau,point,id,u,v,Z") and len(rows) == 1 + 101 * 12, len(rows)
+        out.unlink()
+    return "130" if rc == 130 else "done"
+
+
+def test_sigint_at_random_moments_of_plan_is_always_130(image_pair, tmp_path):
+    """~20 delays over the whole run of `plan a.png b.png` (imports, features, estimation, planning, writing,
+    exit): every outcome is 130 with one line, or (the signal landed after the work) 0 with the plan."""
+    import random
+    import shutil
+    import time
+
+    for n in ("a.png", "b.png"):
+        shutil.copy(image_pair / n, tmp_path / n)
+    args = ["plan", "a.png", "b.png", "-o", "o.csv"]
+    t0 = time.monotonic()
+    p = _cli_child(tmp_path, args)
+    _, err = p.communicate(timeout=120)
+    full = time.monotonic() - t0
+    assert p.returncode == 0, err
+    (tmp_path / "o.csv").unlink()
+    rng = random.Random(20)
+    outcomes = []
+    for delay in sorted(rng.uniform(0.0, 1.1 * full) for _ in range(20)):
+        p = _cli_child(tmp_path, args)
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+        outcomes.append(_check_outcome(p.returncode, err, tmp_path / "o.csv", "plan[a.png b.png]"))
+    assert "130" in outcomes  # the delays reached into the run
+
+
+def test_sigint_as_the_process_exits_never_kills_it_by_the_signal(image_pair, tmp_path):
+    """A Ctrl-C right after our entry point returned (in the console script's frame, then the interpreter's
+    shutdown, which puts the default handler back) ended the process by the signal (-2)."""
+    import shutil
+
+    shutil.copy(image_pair / "a.png", tmp_path / "a.png")
+    shutil.copy(image_pair / "b.png", tmp_path / "b.png")
+    p = _cli_child(tmp_path, ["plan", "a.png", "b.png", "-o", "o.csv"], before="import os, time",
+                   call="""
+                   try:
+                       main()
+                   finally:
+                       os.kill(os.getpid(), signal.SIGINT)
+                       time.sleep(0.5)
+                   """)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 0, (p.returncode, err)  # the work was done before the signal: it is ignored
+    assert (tmp_path / "o.csv").is_file()
+
+
+def test_an_interrupt_a_library_turned_into_an_estimation_error_is_130(image_pair, tmp_path):
+    """A library that turns the KeyboardInterrupt into its own error (pybind11: ImportError / RuntimeError),
+    which the estimation then reports as too few inliers: exit 5 at 0.4 s in the field; it must be 130."""
+    import shutil
+
+    shutil.copy(image_pair / "a.png", tmp_path / "a.png")
+    shutil.copy(image_pair / "b.png", tmp_path / "b.png")
+    p = _cli_child(tmp_path, ["plan", "a.png", "b.png", "-o", "o.csv"], before="""
+        import os, time
+        from ibvsplan.errors import EstimationError
+        from ibvsplan.estimation import selection
+
+        real = selection.select
+
+        def swallowing(*a, **k):
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(30)
+            except KeyboardInterrupt:
+                raise EstimationError("too few inliers (a library made its own error of the Ctrl-C)") from None
+            return real(*a, **k)
+
+        selection.select = swallowing
+        """)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, (p.returncode, err)
+    assert err.splitlines()[-1] == "error: plan[a.png b.png]: interrupted", err
+    assert not (tmp_path / "o.csv").exists()
