@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= demo_out
 
-.PHONY: install demo test bench datasets pipeline images interop clean
+.PHONY: install demo test bench datasets pipeline images readme-log interop clean
 
 # setuptools' editable install of the mapped folder cli/ -> ibvsplan.cli uses a meta path finder and says so
 # with a boxed "Editable installation ... be careful with folders ... same name as your package" notice: the
@@ -42,6 +42,10 @@ pipeline: datasets
 # the pictures of the README and docs (docs/img), from the demo, the simulation and the sample bag
 images: $(STAMP)
 	$(BIN)/python docs/make_images.py
+
+# the README's sample log lines (what the Quick start prints), from a real run on the sample data
+readme-log: datasets
+	$(BIN)/python docs/readme_log.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_plan.py

@@ -124,3 +124,32 @@ def test_quickstart_leaves_the_clone_clean(ran, clone):
     st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=clone, capture_output=True,
                         text=True, check=True)
     assert st.stdout == "", f"the Quick start leaves files git does not ignore:\n{st.stdout}"
+
+
+def _readme_log(clone: Path):  # noqa: ANN202 - the module docs/readme_log.py of the clone
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("readme_log", clone / "docs" / "readme_log.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_readme_sample_log_lines_are_what_the_quick_start_prints(ran, clone):
+    """The README's sample stderr lines (once 495 matches / 7.49 px, while the Quick start printed 403 / 8.65):
+    those of Quick start commands must be in the Quick start's own stderr, and all of them what a real run
+    prints now (`make readme-log` rewrites them)."""
+    cmds, codes, r = ran
+    log = _readme_log(clone)
+    lines = log.block((clone / "README.md").read_text())
+    assert len(lines) == len(log.COMMANDS)
+    quickstart = [c.split("#")[0].split() for c in cmds]
+    printed = r.stderr.splitlines()
+    shown = 0
+    for (cmd, prefix), line in zip(log.COMMANDS, lines):
+        assert line.startswith(prefix), line
+        if cmd.split() in quickstart:
+            assert line in printed, f"README shows {line!r}; the Quick start printed:\n{r.stderr[-3000:]}"
+            shown += 1
+    assert shown >= 2  # the estimate and the plan summary lines
+    assert log.run_lines(clone / "datasets", exe=str(Path(sys.prefix) / "bin" / "ibvsplan")) == lines
