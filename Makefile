@@ -1,19 +1,24 @@
 # ibvsplan developer entry points.  On a fresh machine:
 #   make demo   - create .venv, install ibvsplan, make the sample data (datasets/), run the paper-replica
 #                 demo into demo_out/
-#   make test   - create .venv, install ibvsplan with test extras, run the test suite
+#   make test   - create .venv, install ibvsplan with the test and video extras, run the test suite
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 OUT    ?= demo_out
 
-.PHONY: install demo test bench datasets pipeline images interop clean
+.PHONY: install demo test bench datasets pipeline images readme-log interop clean
+
+# setuptools' editable install of the mapped folder cli/ -> ibvsplan.cli uses a meta path finder and says so
+# with a boxed "Editable installation ... be careful with folders ... same name as your package" notice: the
+# layout is deliberate (no top-level `cli` on sys.path), so the notice is filtered (PIP_ENV)
+PIP_ENV := PYTHONWARNINGS="ignore:Editable installation"
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(PIP_ENV) $(BIN)/python -m pip install --quiet -e '.[test,video]'
 	touch $@
 
 install: $(STAMP)
@@ -38,6 +43,10 @@ pipeline: datasets
 images: $(STAMP)
 	$(BIN)/python docs/make_images.py
 
+# the README's sample log lines (what the Quick start prints), from a real run on the sample data
+readme-log: datasets
+	$(BIN)/python docs/readme_log.py
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_plan.py
 	$(BIN)/python benchmarks/bench_pipeline.py
@@ -49,7 +58,7 @@ INTEROP := .venv-interop
 $(INTEROP)/.installed-stamp: pyproject.toml
 	$(PYTHON) -m venv $(INTEROP)
 	$(INTEROP)/bin/python -m pip install --quiet --upgrade pip
-	$(INTEROP)/bin/python -m pip install --quiet -e '.[test,interop]'
+	$(PIP_ENV) $(INTEROP)/bin/python -m pip install --quiet -e '.[test,interop]'
 	touch $@
 
 interop: $(INTEROP)/.installed-stamp

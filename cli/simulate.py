@@ -109,6 +109,8 @@ def simulate(geometry_path, algorithms, zeta_error, depth_noise, noise_px, gain,
                 world = dataclasses.replace(world, margins=Margins.parse(margin))
             edges = sc.edges
             what = f"paper replica ({sc.distance_m * 100:.1f} cm, {sc.rotation_deg:.1f} deg)"
+        if out_dir is not None:  # a file, an unwritable folder: refused before the simulation, not after it
+            _check_out_dir(out_dir)
         exp = run_experiment(world, algorithms, cfg, geometry=geom, depth_noise=depth_noise,
                              margin=world.margins, samples=samples, fig8=fig8, with_baseline=with_baseline)
         info(f"{label}: {what}, margins {world.margins.as_tuple()} px, gain {gain:g}/s, dt {dt:g} s, "
@@ -123,6 +125,23 @@ def simulate(geometry_path, algorithms, zeta_error, depth_noise, noise_px, gain,
     run(work, label)
 
 
+def _check_out_dir(out_dir: str) -> None:
+    """InputError (exit 3) when --out cannot become the output folder: a file, or under a folder that cannot be
+    written (nothing is created here: the folder is made when the outputs are written)."""
+    import os
+    from pathlib import Path
+
+    from ibvsplan.errors import InputError
+
+    p = Path(out_dir)
+    if p.exists() and not p.is_dir():
+        raise InputError("--out names a file, not a folder", where=out_dir, hint="give a folder for the outputs")
+    base = p if p.exists() else next((a for a in p.absolute().parents if a.exists()), Path("/"))
+    if not base.is_dir() or not os.access(base, os.W_OK | os.X_OK):
+        raise InputError(f"cannot create the output folder ({base} is not a writable folder)", where=out_dir,
+                         hint="give a writable --out folder")
+
+
 def write_outputs(exp, out_dir: str, edges=()) -> list[str]:  # noqa: ANN001 - Experiment
     """CSV tables and PNG pictures of an experiment into ``out_dir`` (created if missing)."""
     import csv
@@ -131,10 +150,8 @@ def write_outputs(exp, out_dir: str, edges=()) -> list[str]:  # noqa: ANN001 - E
 
     import numpy as np
 
-    from ibvsplan.io.atomic import write_text_atomic
+    from ibvsplan.io.atomic import ensure_dir, write_text_atomic
     from ibvsplan.sim.experiment import TABLE_COLUMNS, summary_rows
-
-    from ibvsplan.io.atomic import ensure_dir
 
     out = ensure_dir(out_dir)
     files: list[str] = []

@@ -275,8 +275,10 @@ CASES = [
     ("geometry_is_a_directory", lambda kit, d: ((d / "gdir.yaml").mkdir(), ["plan", "--geometry", "gdir.yaml", "-o", OUT])[1],
      3, "is a directory"),
     ("geometry_billion_laughs", _geom(BILLION_LAUGHS), 3, "aliases"),
-    ("geometry_one_alias", lambda kit, d: _geom(_geometry_yaml(kit).replace("image_size: [640, 480]", "s: &s [640, 480]\nimage_size: *s"))(kit, d),
-     3, "aliases"),
+    ("geometry_aliases_over_the_bound", lambda kit, d: _geom(_geometry_yaml(kit) + "x: &x [" + ", ".join(["1"] * 1000) + "]\n"
+                                                             + "y: [" + ", ".join(["*x"] * 1200) + "]\n")(kit, d),
+     3, "aliases that expand to more than 1,000,000 nodes"),
+    ("geometry_recursive_alias", lambda kit, d: _geom(_geometry_yaml(kit) + "x: &x [1, *x]\n")(kit, d), 3, "recursive YAML alias"),
     ("geometry_nested_10000", _geom("p0: " + "[" * 10000 + "]" * 10000 + "\n"), 3, "not valid YAML"),
     ("geometry_binary_garbage", _geom(bytes(range(256)) * 4), 3, "not UTF-8"),
     ("geometry_empty", _geom(""), 3, "must be a YAML mapping"),
@@ -387,6 +389,22 @@ CASES = [
 ]
 
 
+# issue 20: outputs of render --animate, simulate --out (before the work)
+CASES += [
+    ("render_animation_is_the_picture", _render("plan.yaml", None, "--animate", "fig.png"), 3,
+     "--animate names the same file as the picture"),
+    ("render_animation_is_the_plan", _render("plan.yaml", None, "--animate", "plan.yaml"), 3, "unknown animation format"),
+    ("render_animation_too_many_frames", _render("plan.yaml", None, "--animate", "a.mp4", "--seconds", "100000",
+                                                 "--fps", "120"), 2, "12,000,121 frames"),
+    ("render_gif_too_big_for_memory", _render("plan.yaml", None, "--animate", "a.gif", "--seconds", "600"), 2,
+     "GiB of memory"),
+    ("simulate_out_is_a_file", lambda kit, d: ((d / "sim").write_text("x"), ["simulate", "--out", "sim"])[1], 3,
+     "--out names a file, not a folder"),
+    ("simulate_out_under_a_file", lambda kit, d: ((d / "f").write_text("x"), ["simulate", "--out", "f/sim"])[1], 3,
+     "cannot create the output folder"),
+]
+
+
 
 # cases that succeed (exit 0) and must not print any library noise either
 OK_CASES = [
@@ -395,7 +413,29 @@ OK_CASES = [
     ("G_times_-3", lambda kit, d: _geom_kit(G=(np.asarray(kit["geom_dict"]["G"]) * -3).tolist())(kit, d)),
     ("stdout_csv", lambda kit, d: (_copy(kit, d, "g.yaml"), ["plan", "--geometry", "g.yaml", "-o", "-"])[1]),
     ("render_csv_without_size", _render("plan.csv")),
+    # issue 20: files written by PyYAML's own yaml.safe_dump from shared lists carry aliases (&id001 / *id001)
+    ("geometry_safe_dump_aliases", lambda kit, d: _geom(_safe_dump_shared(kit["geom_dict"], "image_size"))(kit, d)),
+    ("plan_safe_dump_aliases", lambda kit, d: _render("p.yaml", _safe_dump_shared(_plan_dict(kit), "fov"))(kit, d)),
 ]
+
+
+def _safe_dump_shared(d: dict, key: str) -> str:
+    """``yaml.safe_dump`` of ``d`` with ``d[key]`` also under another key (the same list object): an alias."""
+    import yaml
+
+    from ibvsplan.io.yamlio import to_plain
+
+    plain = to_plain(d)
+    plain[f"{key}_again"] = plain[key]
+    text = yaml.safe_dump(plain, sort_keys=False)
+    assert "&id001" in text and "*id001" in text
+    return text
+
+
+def _plan_dict(kit) -> dict:  # noqa: ANN001
+    import yaml
+
+    return yaml.safe_load((kit["dir"] / "plan.yaml").read_text())
 
 
 def snapshot(d: Path) -> dict:
@@ -721,3 +761,84 @@ def test_permission_denied_bag_is_an_input_error(kit):
         assert r.stderr.splitlines() == ["error: plan[x.db3]: cannot read bag (Permission denied) [x.db3]; check the file's permissions"]
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+def test_simulate_out_file_is_refused_before_the_simulation(tmp_path, monkeypatch):
+    """`simulate --out FILE` was refused only after the whole simulation ran (issue 20)."""
+    import ibvsplan.sim.experiment as experiment
+
+    def must_not_run(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        raise AssertionError("the simulation ran before --out was checked")
+
+    monkeypatch.setattr(experiment, "run_experiment", must_not_run)
+    (tmp_path / "sim").write_text("x")
+    r = invoke(["simulate", "--out", "sim"], tmp_path)
+    assert r.exit_code == 3, r.stderr
+    assert r.stderr.startswith("error: simulate[replica]: --out names a file, not a folder [sim]"), r.stderr
+    assert (tmp_path / "sim").read_text() == "x"
+
+
+ANIMATION_UNDER_FSIZE = """
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # as Python does: a write past the limit fails with EFBIG
+limit = int(sys.argv[3])
+if limit:
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+from ibvsplan.viz import animate
+if sys.argv[2] == "opencv":
+    animate.h264_available = lambda: False
+sys.argv = ["ibvsplan", "render", "plan.yaml", "--animate", sys.argv[1], "--fps", "10"]
+from ibvsplan._entry import main
+main()
+"""
+
+
+@pytest.mark.parametrize("out,writer", [("a.mp4", "pyav"), ("a.mp4", "opencv"), ("a.avi", "opencv"), ("a.gif", "opencv"),
+                                        ("a.webp", "opencv"), ("a.png", "opencv")])
+def test_animation_past_the_file_size_limit_is_exit_3_and_keeps_the_old_file(kit, tmp_path, out, writer):
+    """`render --animate` past `ulimit -f` (what a full disk does too): the video writers do not report it,
+    the file stopped at the limit and 2 of 126 frames decoded, exit 0 (issue 20).  Now exit 3, one line,
+    the earlier file kept, no temporary left."""
+    from ibvsplan.viz import animate
+
+    if writer == "pyav" and not animate.h264_available():
+        pytest.skip("needs PyAV with libx264 (the extra 'video')")
+    if Path(out).suffix not in animate.animation_suffixes():
+        pytest.skip(f"this OpenCV cannot write {out}")
+    _copy(kit, tmp_path, "plan.yaml")
+    script = tmp_path / "child.py"
+    script.write_text(ANIMATION_UNDER_FSIZE)
+    full = subprocess.run([sys.executable, str(script), out, writer, "0"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300)
+    assert full.returncode == 0, full.stderr
+    size = (tmp_path / out).stat().st_size
+    limit = size // 3
+    assert limit > 4096, size  # the limit cuts the file: the case can fail
+    (tmp_path / out).write_bytes(b"the earlier file")
+    r = subprocess.run([sys.executable, str(script), out, writer, str(limit)], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 3, (r.returncode, r.stderr)
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: render[plan.yaml]: "), lines
+    assert "(File too large)" in lines[0] or "was cut short" in lines[0], lines
+    assert (tmp_path / out).read_bytes() == b"the earlier file"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["plan.yaml", "child.py", out])
+
+
+def test_yaml_aliases_are_bounded_by_the_nodes_they_add():
+    """Aliases are accepted (yaml.safe_dump writes them for shared lists) up to a bound on the nodes they add
+    when expanded, counted on the parser's events before anything is built (issue 20)."""
+    from ibvsplan.errors import InputError
+    from ibvsplan.io.yamlio import MAX_ALIAS_NODES, alias_expansion, parse_yaml
+
+    assert alias_expansion("a: [1, 2]\nb: '*x'\n") == 0
+    assert alias_expansion("a: &x [1, 2, 3]\nb: *x\nc: *x\n") == 2 * 3  # a list of 4 nodes, twice for 1 alias node
+    nested = "a: &x [1, 2]\nb: &y [*x, *x]\nc: *y\n"  # y is 7 nodes once expanded: 2 + 2 added, then c adds 6
+    assert alias_expansion(nested, limit=10) == 10
+    with pytest.raises(InputError, match="expand to more than 9 nodes"):
+        alias_expansion(nested, limit=9)
+    assert parse_yaml(nested, "n.yaml", allow_aliases=False) == {"a": [1, 2], "b": [[1, 2], [1, 2]],
+                                                                 "c": [[1, 2], [1, 2]]}
+    with pytest.raises(InputError, match=f"more than {MAX_ALIAS_NODES:,} nodes") as e:
+        parse_yaml(BILLION_LAUGHS, "b.yaml", allow_aliases=False)
+    assert e.value.where.startswith("b.yaml:")
