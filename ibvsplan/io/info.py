@@ -150,7 +150,7 @@ def describe_bag(path: Path, max_pixels: "int | None" = None) -> dict[str, Any]:
     from .bag_writer import bag_kind
 
     where = str(path)
-    with bags.open_bag(path) as r, bags._reading(path):
+    with bags.open_bag(path) as r, bags.reading(path):
         conns = list(r.connections)
         n_msgs = int(r.message_count)
         empty = n_msgs == 0
@@ -174,7 +174,7 @@ def describe_bag(path: Path, max_pixels: "int | None" = None) -> dict[str, Any]:
             elif t["default"] and not t["decodable"]:
                 note = f"not decodable: {t['decode_error']}"
         infos = []
-        pairs = {t: bags._camera_info_topic(r, t) for t in img_topics}
+        pairs = {t: bags.camera_info_topic(r, t) for t in img_topics}
         for t in info_topics:
             infos.append(_info_topic(r, t, scanned[t], sorted(i for i, c in pairs.items() if c == t)))
         others = [{"topic": t, "type": _short(cs[0].msgtype), "count": int(sum(c.msgcount for c in cs))}
@@ -212,14 +212,14 @@ def _scan(r: Any, topics: dict[str, list[Any]]) -> dict[str, _Scan]:
     out = {t: _Scan() for t in topics}
     lazy = {}
     for t, conns in topics.items():
-        times = bags._index_times(conns)
+        times = bags.index_times(conns)
         if times is None:
             lazy[t] = conns
             continue
         s = out[t]
         s.times = times
         if times:
-            chosen = bags._select_seek(r, conns, times, {"first": 0, "last": len(times) - 1}, {}, t)
+            chosen = bags.select_seek(r, conns, times, {"first": 0, "last": len(times) - 1}, {}, t)
             s.first, s.last = (chosen["first"][2], chosen["first"][3]), (chosen["last"][2], chosen["last"][3])
     if lazy:
         topic_of = {id(c): t for t, cs in lazy.items() for c in cs}
@@ -253,7 +253,7 @@ def _msg_facts(msg: Any, msgtype: str) -> dict[str, Any]:
 
     if msgtype == bags.IMAGE_MSGTYPE:
         enc = str(msg.encoding)
-        dts, ch = bags._ENC.get(enc, (None, None))
+        dts, ch = bags.ENCODINGS.get(enc, (None, None))
         return {"encoding": enc, "width": int(msg.width), "height": int(msg.height), "step": int(msg.step),
                 "channels": ch, "bit_depth": None if dts is None else np.dtype(dts).itemsize * 8,
                 "bigendian": bool(msg.is_bigendian)}
@@ -299,7 +299,7 @@ def _image_topic(r: Any, topic: str, msgtype: str, s: _Scan, max_pixels: "int | 
         "index_range": [0, n - 1] if n else None,
         "time_range_s": [0.0, fr["span_s"]] if n else None,
     }
-    d["camera_info"] = bags._camera_info_topic(r, topic)
+    d["camera_info"] = bags.camera_info_topic(r, topic)
     size = (d["width"], d["height"]) if d["width"] and d["height"] else None
     cam, notes = bags.read_camera_info(r, topic, size, where)
     d["calibration"] = None if cam is None else cam.source
