@@ -73,7 +73,6 @@ __all__ = [
 SUMMARY_COLUMNS = ("bag", "status", "inliers", "visible", "min_clearance_px", "endpoint_residual_px", "error", "outputs")
 STATUSES = ("ok", "error", "skipped", "cancelled")
 _METRICS = ("inliers", "visible", "min_clearance_px", "endpoint_residual_px")
-_BAG_SUFFIXES = (".bag", ".db3", ".mcap")
 
 
 @dataclass
@@ -95,30 +94,26 @@ class BatchResult:
 
 def bag_name(path: "str | os.PathLike[str]") -> str:
     """Output base name of a bag: ``runs/a.bag`` -> ``a``, ``b_db3/`` -> ``b_db3``, ``c.mcap`` -> ``c``."""
+    from .io.bags import BAG_SUFFIXES  # not at import time: numpy's threads must start after _signals.install()
+
     p = Path(os.path.normpath(str(path)))
-    return p.stem if p.suffix in _BAG_SUFFIXES else p.name
-
-
-def _looks_like_bag(p: Path) -> bool:
-    """A bag file (``.bag``, ``.db3``, ``.mcap``) or a ROS2 bag folder: a folder with ``metadata.yaml``
-    (a folder holding ``a.bag``, ``b.bag`` and a lone ``c.db3`` is a folder of three bags, not one bag)."""
-    if p.is_dir():
-        return (p / "metadata.yaml").is_file()
-    return p.suffix in _BAG_SUFFIXES and p.is_file()
+    return p.stem if p.suffix in BAG_SUFFIXES else p.name
 
 
 def expand_inputs(inputs: Iterable["str | os.PathLike[str]"]) -> list[str]:
     """The bags to process, sorted, without duplicates.
 
-    A folder that is not itself a ROS2 bag stands for the bag files and bag folders directly
-    inside it.  Paths that do not exist, files that are not bags and folders without bags are
-    kept (each is reported as an error in the summary, never silently dropped).
+    A folder that is not itself a bag stands for the bags directly inside it
+    (:func:`ibvsplan.io.bags.bags_in`).  Paths that do not exist, files that are not bags and folders
+    without bags are kept (each is reported as an error in the summary, never silently dropped).
     """
+    from .io.bags import bags_in, is_bag
+
     out: set[str] = set()
     for x in inputs:
         p = Path(x)
-        if p.is_dir() and not _looks_like_bag(p):
-            found = [c for c in sorted(p.iterdir()) if not c.name.startswith(".") and _looks_like_bag(c)]
+        if p.is_dir() and not is_bag(p):
+            found = bags_in(p)
             if not found:
                 out.add(os.path.normpath(str(p)))  # reported as "not a bag" by the worker
             out.update(os.path.normpath(str(c)) for c in found)
@@ -255,7 +250,9 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
         cv2.setRNGSeed(0)
     except Exception:  # noqa: BLE001
         pass
-    if not _looks_like_bag(Path(bag)):
+    from .io.bags import is_bag
+
+    if not is_bag(bag):
         if Path(bag).is_dir():
             raise InputError("folder is not a ROS2 bag (no metadata.yaml) and holds no bags", where=bag,
                              hint="give bag files (.bag, .db3, .mcap), ROS2 bag folders, or folders of them "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import tracemalloc
 from pathlib import Path
@@ -423,6 +424,50 @@ def test_is_bag(tmp_path, good_bags):
     assert all(is_bag(p) for p in good_bags.values())
     assert is_bag(next(good_bags["mcap"].glob("*.mcap")))
     assert not is_bag(tmp_path / "x.png")
+
+
+def test_one_is_bag_rule_for_plan_info_and_batch(tmp_path):
+    """A folder is a bag only with metadata.yaml; any other folder stands for the bags inside it -- the same
+    answer from is_bag, batch's expand_inputs and info's expand, and plan reads a folder of exactly one bag."""
+    from ibvsplan.batch import expand_inputs
+    from ibvsplan.io.info import expand
+
+    frames = gray_frames(2, size=(32, 24))
+    ros2 = write_image_bag(tmp_path / "ros2_mcap", frames, kind="mcap")
+    mixed = tmp_path / "mixed"  # a.bag, b.bag, c.db3, d_mcap/: four bags, not one
+    mixed.mkdir()
+    for name in ("a.bag", "b.bag"):
+        write_image_bag(mixed / name, frames)
+    os.replace(next(write_image_bag(tmp_path / "s", frames, kind="sqlite3").glob("*.db3")), mixed / "c.db3")
+    write_image_bag(mixed / "d_mcap", frames, kind="mcap")
+    lone = tmp_path / "killed"  # a recording killed before it wrote metadata.yaml: one .db3 in a folder
+    lone.mkdir()
+    os.replace(next(write_image_bag(tmp_path / "s2", frames, kind="sqlite3").glob("*.db3")), lone / "killed_0.db3")
+    two = tmp_path / "two_db3"
+    two.mkdir()
+    for i in range(2):
+        os.replace(next(write_image_bag(tmp_path / f"s3{i}", frames, kind="sqlite3").glob("*.db3")), two / f"{i}.db3")
+    (tmp_path / "dir.bag").mkdir()  # a folder named like a bag file is still a folder
+    missing, dir_bag = tmp_path / "missing.bag", tmp_path / "dir.bag"
+    # input -> (is it one bag, what batch and info take it for)
+    expected = {
+        ros2: (True, [ros2]),
+        mixed / "a.bag": (True, [mixed / "a.bag"]),
+        missing: (True, [missing]),  # a bag that is not found (exit 3), not "not a bag"
+        mixed: (False, [mixed / "a.bag", mixed / "b.bag", mixed / "c.db3", mixed / "d_mcap"]),
+        lone: (False, [lone / "killed_0.db3"]),
+        two: (False, [two / "0.db3", two / "1.db3"]),
+        dir_bag: (False, [dir_bag]),  # no bags inside: kept, and reported as "holds no bags"
+    }
+    for p, (one_bag, taken) in expected.items():
+        assert is_bag(p) == one_bag, p
+        assert expand_inputs([p]) == [str(x) for x in taken], p
+        assert expand([p]) == [str(x) for x in taken], p  # info lists what batch runs
+    assert np.array_equal(read_image_pair(lone).image1, frames[1])  # the folder of one bag is that bag
+    with pytest.raises(BagError, match=r"holds 4 bags \(a.bag, b.bag, c.db3, d_mcap\)"):
+        read_image_pair(mixed)
+    with pytest.raises(BagError, match="holds no bags"):
+        read_image_pair(dir_bag)
 
 
 # ---------------------------------------------------------------- lazy streaming
