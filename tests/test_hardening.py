@@ -713,3 +713,118 @@ def test_permission_denied_bag_is_an_input_error(kit):
         assert r.stderr.splitlines() == ["error: plan[x.db3]: cannot read bag (Permission denied) [x.db3]; check the file's permissions"]
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# issue 20: damaged bag files in every command that reads bags (plan, estimate, info, batch)
+
+
+def _sqlite_zeroed_page(d: Path) -> Path:
+    """A ROS2 sqlite3 bag folder with one page of frame 1's data zeroed, its schema and index intact: it opens,
+    and reading frame 1 fails inside apsw (``CorruptError: database disk image is malformed``)."""
+    import shutil
+
+    frames = gray_frames(4, size=(320, 240))
+    src = write_image_bag(d / "src_sqlite3", frames, kind="sqlite3")
+    db3 = next(src.glob("*.db3"))
+    data = db3.read_bytes()
+    page = 4096
+    pixels = frames[1].tobytes()
+    # the pages holding frame 1 (an overflow chain); the first whose zeroed link breaks the read of frame 1 alone
+    # (zeroed pixels go unnoticed, a zeroed page the opening reads fails earlier)
+    for k in sorted({data.find(pixels[o : o + 1000]) // page for o in range(0, len(pixels) - 1000, 2000)}):
+        bad = bytearray(data)
+        bad[k * page : (k + 1) * page] = bytes(page)
+        db3.write_bytes(bytes(bad))
+        if _fails_in_apsw_reading_frame_1(src):
+            break
+    else:
+        pytest.fail("no page of frame 1 fails in apsw when zeroed")
+    shutil.move(str(src), str(d / "zeroed_sqlite3"))
+    return d / "zeroed_sqlite3"
+
+
+def _fails_in_apsw_reading_frame_1(bag: Path) -> bool:
+    from rosbags.highlevel import AnyReader
+
+    try:
+        with AnyReader([bag]) as r:
+            conns = [c for c in r.connections if c.topic == "/cam/image_raw"]
+            for i, _ in enumerate(r.messages(connections=conns)):
+                if i == 1:
+                    return False
+    except Exception as exc:  # noqa: BLE001 - looking for the one failure this case is about
+        return type(exc).__module__ == "apsw"
+    return False
+
+
+def _sqlite_truncated(d: Path) -> Path:
+    src = write_image_bag(d / "src_sqlite3", gray_frames(4, size=(64, 48)), kind="sqlite3")
+    return truncate_copy(src, d / "cut", 0.5)
+
+
+def _mcap_truncated(d: Path) -> Path:
+    src = write_image_bag(d / "src_mcap", gray_frames(4, size=(64, 48)), kind="mcap")
+    return truncate_copy(src, d / "cut", 0.6)
+
+
+def _ros1_zeroed_frame(d: Path) -> Path:
+    """A ROS1 bag whose second frame (of four, the middle of the file) and its record header are zeros."""
+    frames = gray_frames(4, size=(64, 48))
+    p = write_image_bag(d / "zeroed.bag", frames)
+    data = bytearray(p.read_bytes())
+    i = data.find(frames[1].tobytes())
+    assert i > 256, "frame 1 not found in the bag's bytes"
+    data[i - 256 : i + frames[1].size] = bytes(256 + frames[1].size)
+    p.write_bytes(bytes(data))
+    return p
+
+
+DAMAGED_BAGS = {
+    "sqlite3_zeroed_page": _sqlite_zeroed_page,
+    "sqlite3_truncated": _sqlite_truncated,
+    "mcap_truncated": _mcap_truncated,
+    "mcap_zeroed_middle": lambda d: _zeroed_mcap(None, d),
+    "ros1_truncated": lambda d: truncate_copy(write_image_bag(d / "src.bag", gray_frames(4, size=(64, 48))), d / "cut", 0.6),
+    "ros1_zeroed_frame": _ros1_zeroed_frame,
+}
+
+
+@pytest.mark.parametrize("cmd", ["plan", "estimate", "info", "batch"])
+@pytest.mark.parametrize("kind", sorted(DAMAGED_BAGS))
+def test_damaged_bag_is_exit_6_in_every_command(kit, tmp_path, capfd, kind, cmd):
+    """A damaged bag is one ``corrupt or truncated`` line and exit 6 from plan, estimate and info (a sqlite3
+    page of zeros was ``internal error CorruptError`` exit 70); batch gives it an ``error`` row and goes on.
+    ``--goal-index 1`` reads frames 0 and 1 (frame 1 is the zeroed one of the ROS1 case; info lists a bag from
+    its index and its first and last messages, which a zeroed middle frame of a ROS1 bag leaves readable)."""
+    if cmd == "info" and kind == "ros1_zeroed_frame":
+        pytest.skip("info does not read the middle frames of a ROS1 bag (its index is intact)")
+    d = tmp_path / "case"
+    d.mkdir()
+    bag = DAMAGED_BAGS[kind](d).name
+    for junk in d.glob("src*"):
+        import shutil
+
+        shutil.rmtree(junk) if junk.is_dir() else junk.unlink()
+    args = {"plan": ["plan", bag, "--goal-index", "1", "-o", OUT],
+            "estimate": ["estimate", bag, "--goal-index", "1", "-o", "g.yaml"],
+            "info": ["info", bag],
+            "batch": ["batch", bag, "good.bag", "--goal-index", "1", "-o", "plans", "-q"]}[cmd]
+    if cmd == "batch":
+        _copy(kit, d, "run.bag")
+        os.replace(d / "run.bag", d / "good.bag")
+    capfd.readouterr()
+    r = invoke(args, d)
+    fd = capfd.readouterr()
+    assert_clean_stderr(r.stderr, fd.err)
+    if cmd != "batch":
+        assert r.exit_code == 6, (r.exit_code, r.stderr)
+        assert len(r.stderr.splitlines()) == 1 and "corrupt or truncated" in r.stderr, r.stderr
+        assert sorted(p.name for p in d.iterdir()) == [bag], "an output was written"
+        return
+    import test_batch
+
+    assert r.exit_code == 1, r.stderr
+    rows = {r_["bag"]: r_ for r_ in test_batch.read_summary(d / "plans" / "summary.csv")}
+    assert rows["good.bag"]["status"] == "ok", rows
+    assert rows[bag]["status"] == "error" and "corrupt or truncated" in rows[bag]["error"], rows[bag]

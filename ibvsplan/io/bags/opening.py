@@ -131,15 +131,17 @@ def reading(path: "str | os.PathLike[str]") -> Iterator[None]:
         raise
 
 
-_READER_MODULES = ("rosbags", "sqlite3", "zstandard", "lz4", "mcap", "heapq", "struct")
+# apsw: rosbags reads sqlite3 bags with it (``apsw.CorruptError: database disk image is malformed``)
+_READER_MODULES = ("rosbags", "sqlite3", "apsw", "zstandard", "lz4", "mcap", "heapq", "struct")
 
 
 def _raised_in(exc: BaseException, modules: tuple[str, ...]) -> bool:
-    """True when the innermost frame of ``exc``'s traceback is in one of ``modules``: whatever a bag
-    reader raises on garbage (OverflowError from a seek to a garbage offset, ...) is a corrupt bag."""
+    """True when the innermost Python frame of ``exc``'s traceback is in one of ``modules``: whatever a bag
+    reader raises on garbage (OverflowError from a seek to a garbage offset, ...) is a corrupt bag.  Frames
+    without a module name (apsw adds ``src/cursor.c`` frames for its C code) are passed over."""
     tb = exc.__traceback__
-    if tb is None:
-        return False
-    while tb.tb_next is not None:
+    name = ""
+    while tb is not None:
+        name = str(tb.tb_frame.f_globals.get("__name__", "")) or name
         tb = tb.tb_next
-    return str(tb.tb_frame.f_globals.get("__name__", "")).startswith(modules)
+    return name.startswith(modules)
