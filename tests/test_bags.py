@@ -338,6 +338,14 @@ def test_corrupt_bag(tmp_path, suffix):
         read_image_pair(p)
 
 
+def test_a_bag_of_another_kind_is_named_from_its_magic_bytes(tmp_path, good_bags):
+    """The magic bytes are checked before a bag library reads the file: an MCAP file named .bag says what it is."""
+    p = tmp_path / "really_mcap.bag"
+    shutil.copy(next(good_bags["mcap"].glob("*.mcap")), p)
+    with pytest.raises(BagError, match=r"not a ROS1 bag: it starts with .*it is an MCAP file: name it \*\.mcap"):
+        read_image_pair(p)
+
+
 def test_zero_byte_bag(tmp_path):
     (tmp_path / "z.bag").touch()
     with pytest.raises(BagError, match="empty"):

@@ -828,3 +828,43 @@ def test_damaged_bag_is_exit_6_in_every_command(kit, tmp_path, capfd, kind, cmd)
     rows = {r_["bag"]: r_ for r_ in test_batch.read_summary(d / "plans" / "summary.csv")}
     assert rows["good.bag"]["status"] == "ok", rows
     assert rows[bag]["status"] == "error" and "corrupt or truncated" in rows[bag]["error"], rows[bag]
+
+
+def _run_measured(args: list[str], cwd: Path, limit_bytes: "int | None" = None) -> tuple[int, str, float]:
+    """Run ``ibvsplan ARGS`` as a child: (exit code, stderr, peak resident memory in MB of that child alone,
+    from ``os.wait4``).  ``limit_bytes`` caps the child's address space (RLIMIT_AS, as ``ulimit -v``)."""
+    import resource
+
+    def cap() -> None:
+        if limit_bytes is not None:
+            resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
+
+    err_path = cwd / ".stderr"
+    with open(err_path, "w") as err:
+        p = subprocess.Popen(PY + args, cwd=cwd, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=cap)
+        _pid, status, usage = os.wait4(p.pid, 0)
+    p.returncode = os.waitstatus_to_exitcode(status)  # already reaped: tell Popen
+    text = err_path.read_text()
+    err_path.unlink()
+    return p.returncode, text, usage.ru_maxrss / 1024
+
+
+@pytest.mark.parametrize("name,cmd", [("zeros.bag", "plan"), ("zeros.bag", "estimate"), ("zeros.bag", "info"),
+                                      ("zeros.bag", "batch"), ("zeros.db3", "plan"), ("zeros.mcap", "plan")])
+def test_a_2gb_bag_of_zeros_is_refused_from_its_first_bytes(tmp_path, name, cmd):
+    """A 2 GB .bag of zeros was exit 6 after the bag library read it whole (4.2 GB of memory, 10-40 s): the
+    magic bytes are checked first.  The file is sparse (no disk used); the bound is on the child's peak memory."""
+    p = tmp_path / name
+    with open(p, "wb") as f:
+        f.truncate(2 * 1024**3)
+    args = {"plan": ["plan", name, "-o", "x.csv"], "estimate": ["estimate", name, "-o", "g.yaml"],
+            "info": ["info", name], "batch": ["batch", name, "-o", "plans", "-q"]}[cmd]
+    code, err, peak_mb = _run_measured(args, tmp_path)
+    assert peak_mb < 500, f"{peak_mb:.0f} MB to refuse a file of zeros"
+    kind = {".bag": "a ROS1 bag", ".db3": "a sqlite3 database", ".mcap": "an MCAP file"}[p.suffix]
+    if cmd == "batch":
+        assert code == 1, err
+        assert f"not {kind}" in (tmp_path / "plans" / "summary.csv").read_text()
+        return
+    assert code == 6, err
+    assert err.count("\n") == 1 and f"not {kind}" in err and "zero bytes" in err, err

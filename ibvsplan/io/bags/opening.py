@@ -23,7 +23,7 @@ from typing import Any, Iterator
 from ...errors import BagError, InputError
 from .inputs import BAG_SUFFIXES, bags_in, is_bag
 
-__all__ = ["open_bag", "reading", "storage_paths", "corrupt_error"]
+__all__ = ["open_bag", "reading", "storage_paths", "check_magic", "corrupt_error"]
 
 _NO_BAG_HINT = "give a ROS1 .bag file, a ROS2 bag folder, or a lone .db3/.mcap file"
 
@@ -43,14 +43,15 @@ def storage_paths(path: Path) -> list[Path]:
         )
     if path.stat().st_size == 0:
         raise BagError("bag file is empty (0 bytes)", where=str(path), hint="the recording was not written; re-record it")
-    check_readable(path)
+    check_magic(path)
     return [path]
 
 
 def _folder_paths(path: Path) -> list[Path]:
     if is_bag(path):  # a ROS2 bag folder: metadata.yaml and its storage files
-        for f in [path / "metadata.yaml"] + sorted(path.glob("*.db3")) + sorted(path.glob("*.mcap")):
-            check_readable(f)
+        check_readable(path / "metadata.yaml")
+        for f in sorted(path.glob("*.db3")) + sorted(path.glob("*.mcap")):
+            check_magic(f)
         return [path]
     inside = bags_in(path)
     if not inside:
@@ -63,14 +64,39 @@ def _folder_paths(path: Path) -> list[Path]:
     return storage_paths(inside[0])
 
 
-def check_readable(path: Path) -> None:
-    """InputError (exit 3) when a bag file cannot be opened for reading."""
+def check_readable(path: Path) -> bytes:
+    """The first 16 bytes of a bag file; InputError (exit 3) when it cannot be opened for reading."""
     try:
-        with open(path, "rb"):
-            pass
+        with open(path, "rb") as f:
+            return f.read(16)
     except OSError as exc:
         raise InputError(f"cannot read bag ({exc.strerror or exc})", where=str(path),
                          hint="check the file's permissions") from None
+
+
+#: suffix -> (magic bytes a file of that kind starts with, the kind, the magic as people read it)
+_MAGIC = {
+    ".bag": (b"#ROSBAG V", "a ROS1 bag", "#ROSBAG V2.0"),
+    ".db3": (b"SQLite format 3\x00", "a sqlite3 database", "SQLite format 3"),
+    ".mcap": (b"\x89MCAP", "an MCAP file", "\\x89MCAP0"),
+}
+
+
+def check_magic(path: Path) -> None:
+    """BagError (exit 6) when a bag file does not start with its format's magic bytes (16 bytes are read), so
+    that a file of zeros or of another kind is refused before a bag library reads it: rosbags reads a ROS1
+    file without a valid start whole (4.2 GB of memory for a 2 GB file of zeros).  A file holding another
+    kind of bag is named in the hint."""
+    head = check_readable(path)
+    magic, kind, shown = _MAGIC[path.suffix]
+    if head.startswith(magic):
+        return
+    other = [(suffix, name) for suffix, (m, name, _s) in _MAGIC.items() if head.startswith(m)]
+    starts = f"{len(head)} zero bytes" if not head.strip(b"\0") else repr(head[:len(magic)])
+    hint = (f"it is {other[0][1]}: name it *{other[0][0]}" if other
+            else "the file is damaged or not a bag; re-record or re-copy it")
+    raise BagError(f"cannot read bag: corrupt or truncated (not {kind}: it starts with {starts}, not {shown})",
+                   where=str(path), hint=hint)
 
 
 @functools.lru_cache(maxsize=1)
