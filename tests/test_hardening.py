@@ -868,3 +868,50 @@ def test_a_2gb_bag_of_zeros_is_refused_from_its_first_bytes(tmp_path, name, cmd)
         return
     assert code == 6, err
     assert err.count("\n") == 1 and f"not {kind}" in err and "zero bytes" in err, err
+
+
+@pytest.mark.parametrize("cmd", ["plan", "estimate", "info"])
+def test_a_2gb_png_of_zeros_is_refused_from_its_first_bytes(kit, tmp_path, cmd):
+    """A 2 GB .png of zeros was read whole (np.fromfile: 2.1 GB) before "cannot be decoded": the first bytes
+    are checked first, and a file that starts like no format OpenCV reads is not read further."""
+    _copy(kit, tmp_path, "b.png")
+    with open(tmp_path / "zeros.png", "wb") as f:
+        f.truncate(2 * 1024**3)
+    args = {"plan": ["plan", "zeros.png", "b.png", "-o", "x.csv"],
+            "estimate": ["estimate", "zeros.png", "b.png", "-o", "g.yaml"], "info": ["info", "zeros.png"]}[cmd]
+    code, err, peak_mb = _run_measured(args, tmp_path)
+    assert peak_mb < 500, f"{peak_mb:.0f} MB to refuse a file of zeros"
+    assert code == 3, err
+    assert err.count("\n") == 1 and ("not a readable image" in err or "not a bag, an image or a camera file" in err), err
+
+
+def test_every_format_opencv_writes_is_recognised_from_its_first_bytes(tmp_path):
+    """The first-bytes check must not refuse an image OpenCV reads: every format the installed OpenCV can
+    encode is recognised from its first 64 KB, and still read whole."""
+    import cv2
+
+    from ibvsplan.io.images import looks_like_image, quiet_stderr, read_gray
+
+    gray = (np.arange(48 * 64, dtype=np.uint32).reshape(48, 64) % 251).astype(np.uint8)
+    written = []
+    for ext in (".png", ".jpg", ".bmp", ".tif", ".webp", ".jp2", ".pgm", ".ppm", ".pbm", ".pam", ".pfm", ".ras", ".hdr",
+                ".gif", ".avif", ".exr", ".pnm"):
+        buf = None
+        for img in (gray, cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)):  # some writers want colour (.ppm, .gif)
+            src = img.astype(np.float32) / 255 if ext in (".pfm", ".hdr", ".exr") else img
+            try:
+                with quiet_stderr():
+                    ok, enc = cv2.imencode(ext, src)
+            except cv2.error:
+                continue  # not built into this OpenCV (.exr)
+            if ok:
+                buf = enc
+                break
+        if buf is None:
+            continue
+        assert looks_like_image(buf.tobytes()[:65536]), ext
+        (tmp_path / f"x{ext}").write_bytes(buf.tobytes())
+        assert read_gray(tmp_path / f"x{ext}").shape == (48, 64), ext
+        written.append(ext)
+    assert {".png", ".jpg", ".bmp", ".tif", ".pgm", ".ppm", ".webp"} <= set(written), written
+    assert not looks_like_image(bytes(4096)) and not looks_like_image(b"") and not looks_like_image(b"%PDF-1.7\n")

@@ -7,6 +7,10 @@ without decoding, and :func:`check_pixels` refuses more than ``max_pixels`` (def
 formats OpenCV reads (EXR, HDR, JPEG 2000, ...) are bounded by OpenCV's own 1-gigapixel cap.
 The same check applies to bag messages (:mod:`ibvsplan.io.bags`).
 
+Huge files: :func:`read_image_file` reads the first 64 KB first; a file that does not start like a
+format OpenCV decodes (:func:`looks_like_image`: a 2 GB file of zeros, a PDF) is refused without
+reading the rest, and a header above the pixel limit is refused before the file is read whole.
+
 Decoder noise: libpng, libjpeg and OpenCV print warnings straight to file descriptor 2
 ("libpng warning: iCCP: ...", "Corrupt JPEG data: ..."); :func:`quiet_stderr` captures them around
 every decode, and a failed decode becomes one error line that quotes the decoder's reason.
@@ -26,7 +30,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["read_gray", "read_mask", "header_size", "check_pixels", "scale_to_u8", "quiet_stderr", "decode_bytes",
-           "cv_error_reason",
+           "cv_error_reason", "looks_like_image", "read_image_file", "HEAD_BYTES",
            "DEFAULT_MAX_PIXELS"]
 
 DEFAULT_MAX_PIXELS = 100_000_000
@@ -147,6 +151,53 @@ def header_size(data: "bytes | np.ndarray") -> tuple[int, int] | None:
     except struct.error:
         return None
     return None
+
+
+#: the first bytes of the formats OpenCV decodes (imgcodecs' decoder signatures; PNM/PAM/PFM, WebP and
+#: ISO-BMFF/AVIF are told by :func:`looks_like_image` itself)
+_SIGNATURES = (
+    b"\x89PNG\r\n\x1a\n", b"\xff\xd8", b"BM", b"GIF87a", b"GIF89a",  # PNG, JPEG, BMP, GIF
+    b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+",  # TIFF, BigTIFF
+    b"\x00\x00\x00\x0cjP  \r\n\x87\n", b"\xff\x4f\xff\x51",  # JPEG 2000 (JP2, codestream)
+    b"\x76\x2f\x31\x01", b"#?RADIANCE", b"#?RGBE", b"\x59\xa6\x6a\x95",  # OpenEXR, Radiance HDR, Sun raster
+)
+#: how much of a file :func:`read_image_file` reads before it knows the file is an image
+HEAD_BYTES = 65536
+
+
+def looks_like_image(head: "bytes | np.ndarray") -> bool:
+    """True when ``head`` (a file's first bytes) starts like a format OpenCV can decode; False for anything else
+    (an empty file, zeros, a PDF): such a file cannot be an image, whatever its size or name."""
+    b = bytes(head[:16])
+    if b.startswith(_SIGNATURES):
+        return True
+    if b[:4] == b"RIFF" and b[8:12] == b"WEBP":
+        return True
+    if b[4:8] == b"ftyp":  # ISO-BMFF: AVIF (and its relatives, which the decoder then judges)
+        return True
+    return len(b) > 2 and b[:1] == b"P" and b[1:2] in b"1234567fF" and b[2:3] in b" \t\r\n"
+
+
+def read_image_file(path: "str | os.PathLike[str]", what: str = "image", max_pixels: "int | None" = None
+                    ) -> "np.ndarray | None":
+    """The encoded bytes of an image file (uint8, for :func:`decode_bytes`), or None when the file is empty or
+    does not start like an image (:func:`looks_like_image`): then only its first :data:`HEAD_BYTES` are read
+    (a 2 GB file of zeros costs 64 KB, not 2 GB).  A header claiming more than ``max_pixels`` is refused
+    (InputError) before the file is read whole; OSError is the caller's to word."""
+    with open(path, "rb") as f:
+        head = f.read(HEAD_BYTES)
+        if not looks_like_image(head):
+            return None
+        size = header_size(head)
+        if size is not None:
+            check_pixels(size[0], size[1], max_pixels, str(path), InputError, what)
+        if len(head) < HEAD_BYTES:
+            return np.frombuffer(head, np.uint8)
+        try:
+            f.seek(0)
+        except OSError:  # a pipe: the rest follows the head
+            return np.frombuffer(head + f.read(), np.uint8)
+        return np.fromfile(f, dtype=np.uint8)
 
 
 def check_pixels(width: int, height: int, max_pixels: "int | None", where: "str | None", error=InputError,
@@ -288,11 +339,11 @@ def read_gray(path: "str | os.PathLike[str]", what: str = "image", max_pixels: "
         raise InputError(f"{what} is a directory, not an image file", where=str(p),
                          hint="give two image files, or one bag (file or ROS2 bag directory) alone")
     try:
-        data = np.fromfile(str(p), dtype=np.uint8)
+        data = read_image_file(p, what, max_pixels)
     except OSError as exc:
         raise InputError(f"cannot read {what} ({exc.strerror or exc})", where=str(p),
                          hint="check the path and permissions") from None
-    img = decode_bytes(data, str(p), max_pixels=max_pixels, what=what) if data.size else None
+    img = decode_bytes(data, str(p), max_pixels=max_pixels, what=what) if data is not None else None
     if img is None:
         raise InputError(f"{what} is not a readable image (empty, truncated or unknown format)", where=str(p),
                          hint="use PNG, JPEG, BMP, TIFF or PGM files")
