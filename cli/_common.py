@@ -100,6 +100,10 @@ def run(fn: Callable[[], T], label: str | None = None) -> T:
         if _signals.received() == signal.SIGTERM:
             click.echo(_labelled("error", "terminated (SIGTERM); outputs written so far are complete, nothing is half-written", label), err=True)
             sys.exit(143)
+        from ibvsplan.errors import is_out_of_memory, out_of_memory
+
+        if is_out_of_memory(exc):  # a failed allocation past the readers (feature detection, ...): not a bug
+            fail(out_of_memory("working on the input"), label)
         click.echo(_labelled("error", f"internal error {exc.__class__.__name__}: {exc}; please report it "
                                       "(IBVSPLAN_DEBUG=1 shows the traceback)", label), err=True)
         sys.exit(EXIT_INTERNAL)

@@ -14,7 +14,8 @@ code  meaning
 1     batch: at least one item failed (others were processed)
 2     usage error (bad option, argument or option value; click),
       or a request found unworkable once the input is known
-      (UsageError: --samples beyond the memory, output = input)
+      (UsageError: --samples beyond the memory, output = input,
+      out of memory: :func:`out_of_memory`)
 3     input error: missing, unreadable or malformed file
 4     geometry error: invalid values (NaN, Z <= 0, bad shapes,
       G not similar to a rotation, rotation too close to 180 deg,
@@ -30,6 +31,9 @@ code  meaning
 
 from __future__ import annotations
 
+import contextlib
+from typing import Iterator
+
 __all__ = [
     "EXIT_OK",
     "EXIT_BATCH_FAILED",
@@ -42,6 +46,9 @@ __all__ = [
     "EstimationError",
     "BagError",
     "PlanningError",
+    "is_out_of_memory",
+    "out_of_memory",
+    "on_out_of_memory",
 ]
 
 EXIT_OK = 0
@@ -116,3 +123,39 @@ class PlanningError(IbvsplanError):
     """No plan satisfies the constraints (exit code 7)."""
 
     exit_code = 7
+
+
+# ---------------------------------------------------------------------------------------------
+# out of memory: exit 2 (the request does not fit this machine's memory; the file is not at fault)
+
+
+def is_out_of_memory(exc: BaseException) -> bool:
+    """True for a failed allocation: MemoryError, or OpenCV's ``Insufficient memory`` (``cv2.error`` with code
+    -4, also when the bindings wrap it in a SystemError)."""
+    for e in (exc, exc.__cause__, exc.__context__):
+        if isinstance(e, MemoryError):
+            return True
+        if e is not None and type(e).__module__ == "cv2" and getattr(e, "code", None) == -4:
+            return True
+    return False
+
+
+def out_of_memory(what: str, where: str | None = None) -> UsageError:
+    """The error for a failed allocation while doing ``what`` (e.g. ``"decoding the initial image (8000x6000
+    pixels)"``): exit 2, as other requests too large for the memory (``--samples``)."""
+    return UsageError(f"out of memory while {what}", where=where,
+                      hint="use a smaller image (--max-pixels N refuses larger ones before decoding) or give the "
+                           "process more memory (ulimit -v, the container's limit)")
+
+
+@contextlib.contextmanager
+def on_out_of_memory(what: str, where: str | None = None) -> Iterator[None]:
+    """Turn a failed allocation inside the block into :func:`out_of_memory` (other errors pass unchanged)."""
+    try:
+        yield
+    except IbvsplanError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - only the out-of-memory ones are changed
+        if is_out_of_memory(exc):
+            raise out_of_memory(what, where) from None
+        raise

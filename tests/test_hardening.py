@@ -915,3 +915,85 @@ def test_every_format_opencv_writes_is_recognised_from_its_first_bytes(tmp_path)
         written.append(ext)
     assert {".png", ".jpg", ".bmp", ".tif", ".pgm", ".ppm", ".webp"} <= set(written), written
     assert not looks_like_image(bytes(4096)) and not looks_like_image(b"") and not looks_like_image(b"%PDF-1.7\n")
+
+
+OOM_CHILD = '''
+import contextlib, io, resource, sys
+from ibvsplan._entry import main
+
+HEADROOM_MB, ARGS = int(sys.argv[1]), sys.argv[2:]
+
+
+def run(args):
+    sys.argv = ["ibvsplan", *args]
+    try:
+        main()
+    except SystemExit as exc:
+        return exc.code
+    return 0
+
+
+with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    run([a.replace("BIG", "small") for a in ARGS])  # warm-up at full memory: the imports, the codecs' state
+status = open("/proc/self/status").read()
+vm = int(status.split("VmSize:")[1].split()[0]) * 1024
+resource.setrlimit(resource.RLIMIT_AS, (vm + HEADROOM_MB * 1024**2, resource.RLIM_INFINITY))  # as ulimit -v
+sys.exit(run([a.replace("BIG", "big") for a in ARGS]))
+'''
+
+
+@pytest.fixture(scope="module")
+def oom_inputs(tmp_path_factory):
+    """big.jpg / big2.jpg: an 8000x6000 colour gradient (0.8 MB as JPEG, 144 MB decoded), big.bag with it twice as
+    CompressedImage; small.* the same at 160x120 (the child's warm-up)."""
+    import cv2
+
+    from ibvsplan.io.bag_writer import BagWriter
+
+    d = tmp_path_factory.mktemp("oom")
+    h, w = 6000, 8000
+    x8 = (np.arange(w, dtype=np.uint32) * 255 // w).astype(np.uint8)
+    y8 = (np.arange(h, dtype=np.uint32) * 255 // h).astype(np.uint8)
+    big = np.empty((h, w, 3), np.uint8)
+    big[:, :, 0] = x8[None, :]
+    big[:, :, 1] = y8[:, None]
+    big[:, :, 2] = x8[None, :] // 2 + y8[:, None] // 2
+    for name, img in (("big", big), ("small", np.ascontiguousarray(big[::50, ::50]))):
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 50])
+        (d / f"{name}.jpg").write_bytes(buf.tobytes())
+        (d / f"{name}2.jpg").write_bytes(buf.tobytes())
+        with BagWriter(d / f"{name}.bag") as bw:
+            for i in range(2):
+                bw.compressed("/cam/image_raw/compressed", T0 + i * DT, buf, "jpeg")
+    return d
+
+
+@pytest.mark.parametrize("case,headroom_mb", [("info_image", 64), ("plan_images", 64), ("plan_bag", 64), ("info_bag", 64),
+                                               ("batch_bag", 64), ("plan_images_features", 700)])
+def test_out_of_memory_is_said_so_not_a_corrupt_file(oom_inputs, tmp_path, case, headroom_mb):
+    """Under ``ulimit -v`` a failed allocation while decoding was "image cannot be decoded (Insufficient memory ...);
+    the file is corrupt" (exit 3), and one past the decoding (feature detection) an internal error (70): it is an
+    out-of-memory error (exit 2, what, where, hint).  The child warms up on small inputs, then caps its address
+    space (RLIMIT_AS) at what it uses plus ``headroom_mb`` and reads an 8000x6000 colour JPEG (a 144 MB decode),
+    alone or as a bag's CompressedImage; 700 MB decode both images of a pair, not more."""
+    import shutil
+
+    for f in oom_inputs.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    (tmp_path / "child.py").write_text(OOM_CHILD)
+    args = {"info_image": ["info", "BIG.jpg"], "plan_images": ["plan", "BIG.jpg", "BIG2.jpg", "-o", "p.csv"],
+            "plan_bag": ["plan", "BIG.bag", "-o", "p.csv"], "info_bag": ["info", "BIG.bag"],
+            "batch_bag": ["batch", "BIG.bag", "-o", "plans", "-q"],
+            "plan_images_features": ["plan", "BIG.jpg", "BIG2.jpg", "-o", "p.csv"]}[case]
+    r = subprocess.run([sys.executable, "child.py", str(headroom_mb), *args], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=300)
+    if case == "batch_bag":
+        assert r.returncode == 1, r.stderr
+        row = (tmp_path / "plans" / "summary.csv").read_text()
+        assert "out of memory while decoding" in row and "corrupt" not in row, row
+        return
+    assert r.returncode == 2, r.stderr
+    assert len(r.stderr.splitlines()) == 1, r.stderr
+    assert "out of memory while" in r.stderr and "--max-pixels" in r.stderr and "corrupt" not in r.stderr, r.stderr
+    if case != "plan_images_features":
+        assert "out of memory while decoding" in r.stderr and "8000x6000" in r.stderr, r.stderr

@@ -27,7 +27,7 @@ from typing import Iterator
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, is_out_of_memory, on_out_of_memory, out_of_memory
 
 __all__ = ["read_gray", "read_mask", "header_size", "check_pixels", "scale_to_u8", "quiet_stderr", "decode_bytes",
            "cv_error_reason", "looks_like_image", "read_image_file", "HEAD_BYTES",
@@ -291,16 +291,21 @@ def decode_bytes(buf: np.ndarray, where: "str | None", *, max_pixels: "int | Non
     size = header_size(buf)
     if size is not None:
         check_pixels(size[0], size[1], max_pixels, where, error, what)
+    decoding = f"decoding the {what}" + ("" if size is None else f" ({int(size[0])}x{int(size[1])} pixels)")
     try:
         with quiet_stderr() as cap:
             img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
-    except (cv2.error, SystemError) as exc:
+    except (cv2.error, SystemError, MemoryError) as exc:
+        if is_out_of_memory(exc):  # the memory, not the file: ulimit -v, a container's limit
+            raise out_of_memory(decoding, where) from None
         raise error(f"{what} cannot be decoded ({cv_error_reason(exc)})", where=where,
                     hint="the file is corrupt or not what its header says; re-export it as PNG or JPEG") from None
     if img is not None and size is None:
         check_pixels(img.shape[1], img.shape[0], max_pixels, where, error, what)
     if img is None and cap.text.strip():
         reason = _decoder_reason(cap.text)
+        if "memory" in reason.lower():  # libpng's "Out of memory", OpenCV's "Insufficient memory" as a log line
+            raise out_of_memory(decoding, where)
         raise error(f"{what} is corrupt or truncated ({reason})", where=where,
                     hint="re-export or re-copy it")
     return img
@@ -338,23 +343,24 @@ def read_gray(path: "str | os.PathLike[str]", what: str = "image", max_pixels: "
     if p.is_dir():
         raise InputError(f"{what} is a directory, not an image file", where=str(p),
                          hint="give two image files, or one bag (file or ROS2 bag directory) alone")
-    try:
-        data = read_image_file(p, what, max_pixels)
-    except OSError as exc:
-        raise InputError(f"cannot read {what} ({exc.strerror or exc})", where=str(p),
-                         hint="check the path and permissions") from None
-    img = decode_bytes(data, str(p), max_pixels=max_pixels, what=what) if data is not None else None
-    if img is None:
-        raise InputError(f"{what} is not a readable image (empty, truncated or unknown format)", where=str(p),
-                         hint="use PNG, JPEG, BMP, TIFF or PGM files")
-    if img.ndim == 3:
-        if img.shape[2] in (3, 4):
-            if img.dtype not in (np.uint8, np.uint16, np.float32):
-                img = img.astype(np.float32)
-            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
-        else:
-            img = img[..., 0]
-    return scale_to_u8(img)
+    with on_out_of_memory(f"reading the {what}", str(p)):
+        try:
+            data = read_image_file(p, what, max_pixels)
+        except OSError as exc:
+            raise InputError(f"cannot read {what} ({exc.strerror or exc})", where=str(p),
+                             hint="check the path and permissions") from None
+        img = decode_bytes(data, str(p), max_pixels=max_pixels, what=what) if data is not None else None
+        if img is None:
+            raise InputError(f"{what} is not a readable image (empty, truncated or unknown format)", where=str(p),
+                             hint="use PNG, JPEG, BMP, TIFF or PGM files")
+        if img.ndim == 3:
+            if img.shape[2] in (3, 4):
+                if img.dtype not in (np.uint8, np.uint16, np.float32):
+                    img = img.astype(np.float32)
+                img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+            else:
+                img = img[..., 0]
+        return scale_to_u8(img)
 
 
 def read_mask(path: "str | os.PathLike[str]", max_pixels: "int | None" = None) -> np.ndarray:

@@ -81,13 +81,16 @@ def describe(path: "str | os.PathLike[str]", max_pixels: "int | None" = None) ->
 
 def describe_image(path: Path, max_pixels: "int | None" = None) -> dict[str, Any]:
     """``kind: image``: ``width``, ``height``, ``channels``, ``bit_depth``, ``dtype``, ``format``."""
+    from ..errors import on_out_of_memory
     from .images import decode_bytes, read_image_file
 
-    try:
-        data = read_image_file(path, "image", max_pixels)  # None: not an image, and not read whole
-    except OSError as exc:
-        raise InputError(f"cannot read input ({exc.strerror or exc})", where=str(path), hint="check the permissions") from None
-    img = decode_bytes(data, str(path), max_pixels=max_pixels) if data is not None else None
+    with on_out_of_memory("reading the image", str(path)):
+        try:
+            data = read_image_file(path, "image", max_pixels)  # None: not an image, and not read whole
+        except OSError as exc:
+            raise InputError(f"cannot read input ({exc.strerror or exc})", where=str(path),
+                             hint="check the permissions") from None
+        img = decode_bytes(data, str(path), max_pixels=max_pixels) if data is not None else None
     if img is None:
         raise InputError("not a bag, an image or a camera file", where=str(path),
                          hint="give a ROS bag (.bag, .db3, .mcap, ROS2 folder), an image (PNG, JPEG, ...) or a "

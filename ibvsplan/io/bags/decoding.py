@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import BagError
+from ...errors import BagError, on_out_of_memory
 from ..images import check_pixels, decode_bytes, scale_to_u8
 
 __all__ = [
@@ -170,11 +170,13 @@ def compressed_msg_to_gray(msg: Any, where: str | None = None, max_pixels: int |
 
 
 def decode_image(msg: Any, msgtype: str, where: str | None = None, max_pixels: int | None = None) -> np.ndarray:
-    """Any supported image message as gray uint8 (H, W) (``max_pixels``: see :func:`image_msg_to_gray`)."""
-    if msgtype == IMAGE_MSGTYPE:
-        return image_msg_to_gray(msg, where, max_pixels)
-    if msgtype == COMPRESSED_MSGTYPE:
-        return compressed_msg_to_gray(msg, where, max_pixels)
+    """Any supported image message as gray uint8 (H, W) (``max_pixels``: see :func:`image_msg_to_gray`); a failed
+    allocation is an out-of-memory UsageError (exit 2), not a bad message."""
+    with on_out_of_memory("decoding an image message", where):
+        if msgtype == IMAGE_MSGTYPE:
+            return image_msg_to_gray(msg, where, max_pixels)
+        if msgtype == COMPRESSED_MSGTYPE:
+            return compressed_msg_to_gray(msg, where, max_pixels)
     raise BagError(f"{msgtype} is not an image message type", where=where)
 
 

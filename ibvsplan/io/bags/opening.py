@@ -20,7 +20,7 @@ import struct
 from pathlib import Path
 from typing import Any, Iterator
 
-from ...errors import BagError, InputError
+from ...errors import BagError, IbvsplanError, InputError, is_out_of_memory, out_of_memory
 from .inputs import BAG_SUFFIXES, bags_in, is_bag
 
 __all__ = ["open_bag", "reading", "storage_paths", "check_magic", "corrupt_error"]
@@ -117,9 +117,11 @@ def open_bag(path: "str | os.PathLike[str]") -> Iterator[Any]:
     try:
         reader = AnyReader(paths, default_typestore=_default_typestore())
         reader.open()
-    except (InputError, BagError):
+    except IbvsplanError:
         raise
     except Exception as exc:  # noqa: BLE001 - rosbags raises many types for broken files
+        if is_out_of_memory(exc):
+            raise out_of_memory("opening the bag", str(p)) from None
         raise corrupt_error(p, exc) from None
     try:
         yield reader
@@ -141,12 +143,15 @@ def corrupt_error(path: Path, exc: BaseException) -> BagError:
 
 @contextlib.contextmanager
 def reading(path: "str | os.PathLike[str]") -> Iterator[None]:
-    """Map errors raised by rosbags while reading messages to BagError (a permission error to InputError)."""
+    """Map errors raised by rosbags while reading messages to BagError (a permission error to InputError, a
+    failed allocation to the out-of-memory UsageError)."""
     try:
         yield
-    except (InputError, BagError):
+    except IbvsplanError:
         raise
     except Exception as exc:  # noqa: BLE001
+        if is_out_of_memory(exc):
+            raise out_of_memory("reading the bag", str(path)) from None
         if isinstance(exc, PermissionError):
             raise InputError(f"cannot read bag ({exc.strerror or exc})", where=str(path),
                              hint="check the permissions of the bag's files") from None
