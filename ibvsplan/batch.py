@@ -239,6 +239,7 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
     Raises IbvsplanError subclasses on failure.
     """
     from .core.planner import plan as plan_fn
+    from .io.bags import is_bag
     from .io.plan_file import write_plan
     from .pipeline import geometry_from_inputs
 
@@ -250,8 +251,6 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
         cv2.setRNGSeed(0)
     except Exception:  # noqa: BLE001
         pass
-    from .io.bags import is_bag
-
     if not is_bag(bag):
         if Path(bag).is_dir():
             raise InputError("folder is not a ROS2 bag (no metadata.yaml) and holds no bags", where=bag,

@@ -283,6 +283,23 @@ def test_bad_selection(ten_frames, kw, match):
         read_image_pair(ten_frames[0], **kw)
 
 
+def test_a_frame_selection_is_the_same_request_as_its_keywords(ten_frames):
+    """read_image_pair(p, FrameSelection(...)) == read_image_pair(p, **fields); the range is parsed once, when the
+    selection is made (a malformed one is refused before any bag is opened)."""
+    from ibvsplan.io.bags import FrameSelection
+
+    p, _frames = ten_frames
+    sel = FrameSelection(frames="1:8", initial_index=-2, goal_time=0.35)
+    assert sel.frames == (1, 8) and sel.wants_time and not sel.wants_probe
+    a, b = read_image_pair(p, sel), read_image_pair(p, frames="1:8", initial_index=-2, goal_time=0.35)
+    assert a.indices == b.indices == (6, 3) and np.array_equal(a.image0, b.image0)
+    with pytest.raises(TypeError, match="not both"):
+        read_image_pair(p, sel, goal_index=2)
+    with pytest.raises(BagError, match="is not START:STOP"):
+        FrameSelection(frames="x")
+    assert FrameSelection(initial_index=None, goal_index=None) == FrameSelection()
+
+
 def test_iter_frames_range(ten_frames):
     p, frames = ten_frames
     got = list(iter_frames(p, start=1, stop=-2, step=3))
