@@ -790,22 +790,27 @@ DAMAGED_BAGS = {
 }
 
 
-@pytest.mark.parametrize("cmd", ["plan", "estimate", "info", "batch"])
-@pytest.mark.parametrize("kind", sorted(DAMAGED_BAGS))
+# info lists a bag from its index and its first and last messages: a zeroed middle frame of a ROS1 bag (whose
+# index is intact) is not read, and rightly not an error there
+DAMAGED_RUNS = [(k, c) for k in sorted(DAMAGED_BAGS) for c in ("plan", "estimate", "info", "batch")
+                if (k, c) != ("ros1_zeroed_frame", "info")]
+
+
+@pytest.mark.parametrize("kind,cmd", DAMAGED_RUNS)
 def test_damaged_bag_is_exit_6_in_every_command(kit, tmp_path, capfd, kind, cmd):
     """A damaged bag is one ``corrupt or truncated`` line and exit 6 from plan, estimate and info (a sqlite3
     page of zeros was ``internal error CorruptError`` exit 70); batch gives it an ``error`` row and goes on.
-    ``--goal-index 1`` reads frames 0 and 1 (frame 1 is the zeroed one of the ROS1 case; info lists a bag from
-    its index and its first and last messages, which a zeroed middle frame of a ROS1 bag leaves readable)."""
-    if cmd == "info" and kind == "ros1_zeroed_frame":
-        pytest.skip("info does not read the middle frames of a ROS1 bag (its index is intact)")
+    ``--goal-index 1`` reads frames 0 and 1 (frame 1 is the zeroed one of the ROS1 and sqlite3 cases)."""
+    import shutil
+
     d = tmp_path / "case"
     d.mkdir()
     bag = DAMAGED_BAGS[kind](d).name
-    for junk in d.glob("src*"):
-        import shutil
-
-        shutil.rmtree(junk) if junk.is_dir() else junk.unlink()
+    for src in d.glob("src*"):  # the good bag the damaged one was made from
+        if src.is_dir():
+            shutil.rmtree(src)
+        else:
+            src.unlink()
     args = {"plan": ["plan", bag, "--goal-index", "1", "-o", OUT],
             "estimate": ["estimate", bag, "--goal-index", "1", "-o", "g.yaml"],
             "info": ["info", bag],
