@@ -93,6 +93,10 @@ def run(fn: Callable[[], T], label: str | None = None) -> T:
         # Ctrl-C / SIGTERM that a library turned into its own error (pycolmap's import does), even one delivered
         # before the work started (a command module's import)
         _exit_if_signalled(before, label, any_time=True)
+        from ibvsplan.errors import is_out_of_memory, out_of_memory
+
+        if is_out_of_memory(exc):  # a failed allocation past the readers (feature detection, ...): not a bug
+            fail(out_of_memory("working on the input"), label)
         click.echo(_labelled("error", f"internal error {exc.__class__.__name__}: {exc}; please report it "
                                       "(IBVSPLAN_DEBUG=1 shows the traceback)", label), err=True)
         sys.exit(EXIT_INTERNAL)

@@ -842,3 +842,292 @@ def test_yaml_aliases_are_bounded_by_the_nodes_they_add():
     with pytest.raises(InputError, match=f"more than {MAX_ALIAS_NODES:,} nodes") as e:
         parse_yaml(BILLION_LAUGHS, "b.yaml", allow_aliases=False)
     assert e.value.where.startswith("b.yaml:")
+
+
+# ---------------------------------------------------------------------------------------------
+# issue 20: damaged bag files in every command that reads bags (plan, estimate, info, batch)
+
+
+def _sqlite_zeroed_page(d: Path) -> Path:
+    """A ROS2 sqlite3 bag folder with one page of frame 1's data zeroed, its schema and index intact: it opens,
+    and reading frame 1 fails inside apsw (``CorruptError: database disk image is malformed``)."""
+    import shutil
+
+    frames = gray_frames(4, size=(320, 240))
+    src = write_image_bag(d / "src_sqlite3", frames, kind="sqlite3")
+    db3 = next(src.glob("*.db3"))
+    data = db3.read_bytes()
+    page = 4096
+    pixels = frames[1].tobytes()
+    # the pages holding frame 1 (an overflow chain); the first whose zeroed link breaks the read of frame 1 alone
+    # (zeroed pixels go unnoticed, a zeroed page the opening reads fails earlier)
+    for k in sorted({data.find(pixels[o : o + 1000]) // page for o in range(0, len(pixels) - 1000, 2000)}):
+        bad = bytearray(data)
+        bad[k * page : (k + 1) * page] = bytes(page)
+        db3.write_bytes(bytes(bad))
+        if _fails_in_apsw_reading_frame_1(src):
+            break
+    else:
+        pytest.fail("no page of frame 1 fails in apsw when zeroed")
+    shutil.move(str(src), str(d / "zeroed_sqlite3"))
+    return d / "zeroed_sqlite3"
+
+
+def _fails_in_apsw_reading_frame_1(bag: Path) -> bool:
+    from rosbags.highlevel import AnyReader
+
+    try:
+        with AnyReader([bag]) as r:
+            conns = [c for c in r.connections if c.topic == "/cam/image_raw"]
+            for i, _ in enumerate(r.messages(connections=conns)):
+                if i == 1:
+                    return False
+    except Exception as exc:  # noqa: BLE001 - looking for the one failure this case is about
+        return type(exc).__module__ == "apsw"
+    return False
+
+
+def _sqlite_truncated(d: Path) -> Path:
+    src = write_image_bag(d / "src_sqlite3", gray_frames(4, size=(64, 48)), kind="sqlite3")
+    return truncate_copy(src, d / "cut", 0.5)
+
+
+def _mcap_truncated(d: Path) -> Path:
+    src = write_image_bag(d / "src_mcap", gray_frames(4, size=(64, 48)), kind="mcap")
+    return truncate_copy(src, d / "cut", 0.6)
+
+
+def _ros1_zeroed_frame(d: Path) -> Path:
+    """A ROS1 bag whose second frame (of four, the middle of the file) and its record header are zeros."""
+    frames = gray_frames(4, size=(64, 48))
+    p = write_image_bag(d / "zeroed.bag", frames)
+    data = bytearray(p.read_bytes())
+    i = data.find(frames[1].tobytes())
+    assert i > 256, "frame 1 not found in the bag's bytes"
+    data[i - 256 : i + frames[1].size] = bytes(256 + frames[1].size)
+    p.write_bytes(bytes(data))
+    return p
+
+
+DAMAGED_BAGS = {
+    "sqlite3_zeroed_page": _sqlite_zeroed_page,
+    "sqlite3_truncated": _sqlite_truncated,
+    "mcap_truncated": _mcap_truncated,
+    "mcap_zeroed_middle": lambda d: _zeroed_mcap(None, d),
+    "ros1_truncated": lambda d: truncate_copy(write_image_bag(d / "src.bag", gray_frames(4, size=(64, 48))), d / "cut", 0.6),
+    "ros1_zeroed_frame": _ros1_zeroed_frame,
+}
+
+
+# info lists a bag from its index and its first and last messages: a zeroed middle frame of a ROS1 bag (whose
+# index is intact) is not read, and rightly not an error there
+DAMAGED_RUNS = [(k, c) for k in sorted(DAMAGED_BAGS) for c in ("plan", "estimate", "info", "batch")
+                if (k, c) != ("ros1_zeroed_frame", "info")]
+
+
+@pytest.mark.parametrize("kind,cmd", DAMAGED_RUNS)
+def test_damaged_bag_is_exit_6_in_every_command(kit, tmp_path, capfd, kind, cmd):
+    """A damaged bag is one ``corrupt or truncated`` line and exit 6 from plan, estimate and info (a sqlite3
+    page of zeros was ``internal error CorruptError`` exit 70); batch gives it an ``error`` row and goes on.
+    ``--goal-index 1`` reads frames 0 and 1 (frame 1 is the zeroed one of the ROS1 and sqlite3 cases)."""
+    import shutil
+
+    d = tmp_path / "case"
+    d.mkdir()
+    bag = DAMAGED_BAGS[kind](d).name
+    for src in d.glob("src*"):  # the good bag the damaged one was made from
+        if src.is_dir():
+            shutil.rmtree(src)
+        else:
+            src.unlink()
+    args = {"plan": ["plan", bag, "--goal-index", "1", "-o", OUT],
+            "estimate": ["estimate", bag, "--goal-index", "1", "-o", "g.yaml"],
+            "info": ["info", bag],
+            "batch": ["batch", bag, "good.bag", "--goal-index", "1", "-o", "plans", "-q"]}[cmd]
+    if cmd == "batch":
+        _copy(kit, d, "run.bag")
+        os.replace(d / "run.bag", d / "good.bag")
+    capfd.readouterr()
+    r = invoke(args, d)
+    fd = capfd.readouterr()
+    assert_clean_stderr(r.stderr, fd.err)
+    if cmd != "batch":
+        assert r.exit_code == 6, (r.exit_code, r.stderr)
+        assert len(r.stderr.splitlines()) == 1 and "corrupt or truncated" in r.stderr, r.stderr
+        assert sorted(p.name for p in d.iterdir()) == [bag], "an output was written"
+        return
+    import test_batch
+
+    assert r.exit_code == 1, r.stderr
+    rows = {r_["bag"]: r_ for r_ in test_batch.read_summary(d / "plans" / "summary.csv")}
+    assert rows["good.bag"]["status"] == "ok", rows
+    assert rows[bag]["status"] == "error" and "corrupt or truncated" in rows[bag]["error"], rows[bag]
+
+
+def _run_measured(args: list[str], cwd: Path, limit_bytes: "int | None" = None) -> tuple[int, str, float]:
+    """Run ``ibvsplan ARGS`` as a child: (exit code, stderr, peak resident memory in MB of that child alone,
+    from ``os.wait4``).  ``limit_bytes`` caps the child's address space (RLIMIT_AS, as ``ulimit -v``)."""
+    import resource
+
+    def cap() -> None:
+        if limit_bytes is not None:
+            resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
+
+    err_path = cwd / ".stderr"
+    with open(err_path, "w") as err:
+        p = subprocess.Popen(PY + args, cwd=cwd, stdout=subprocess.DEVNULL, stderr=err, preexec_fn=cap)
+        _pid, status, usage = os.wait4(p.pid, 0)
+    p.returncode = os.waitstatus_to_exitcode(status)  # already reaped: tell Popen
+    text = err_path.read_text()
+    err_path.unlink()
+    return p.returncode, text, usage.ru_maxrss / 1024
+
+
+@pytest.mark.parametrize("name,cmd", [("zeros.bag", "plan"), ("zeros.bag", "estimate"), ("zeros.bag", "info"),
+                                      ("zeros.bag", "batch"), ("zeros.db3", "plan"), ("zeros.mcap", "plan")])
+def test_a_2gb_bag_of_zeros_is_refused_from_its_first_bytes(tmp_path, name, cmd):
+    """A 2 GB .bag of zeros was exit 6 after the bag library read it whole (4.2 GB of memory, 10-40 s): the
+    magic bytes are checked first.  The file is sparse (no disk used); the bound is on the child's peak memory."""
+    p = tmp_path / name
+    with open(p, "wb") as f:
+        f.truncate(2 * 1024**3)
+    args = {"plan": ["plan", name, "-o", "x.csv"], "estimate": ["estimate", name, "-o", "g.yaml"],
+            "info": ["info", name], "batch": ["batch", name, "-o", "plans", "-q"]}[cmd]
+    code, err, peak_mb = _run_measured(args, tmp_path)
+    assert peak_mb < 500, f"{peak_mb:.0f} MB to refuse a file of zeros"
+    kind = {".bag": "a ROS1 bag", ".db3": "a sqlite3 database", ".mcap": "an MCAP file"}[p.suffix]
+    if cmd == "batch":
+        assert code == 1, err
+        assert f"not {kind}" in (tmp_path / "plans" / "summary.csv").read_text()
+        return
+    assert code == 6, err
+    assert err.count("\n") == 1 and f"not {kind}" in err and "zero bytes" in err, err
+
+
+@pytest.mark.parametrize("cmd", ["plan", "estimate", "info"])
+def test_a_2gb_png_of_zeros_is_refused_from_its_first_bytes(kit, tmp_path, cmd):
+    """A 2 GB .png of zeros was read whole (np.fromfile: 2.1 GB) before "cannot be decoded": the first bytes
+    are checked first, and a file that starts like no format OpenCV reads is not read further."""
+    _copy(kit, tmp_path, "b.png")
+    with open(tmp_path / "zeros.png", "wb") as f:
+        f.truncate(2 * 1024**3)
+    args = {"plan": ["plan", "zeros.png", "b.png", "-o", "x.csv"],
+            "estimate": ["estimate", "zeros.png", "b.png", "-o", "g.yaml"], "info": ["info", "zeros.png"]}[cmd]
+    code, err, peak_mb = _run_measured(args, tmp_path)
+    assert peak_mb < 500, f"{peak_mb:.0f} MB to refuse a file of zeros"
+    assert code == 3, err
+    assert err.count("\n") == 1 and ("not a readable image" in err or "not a bag, an image or a camera file" in err), err
+
+
+def test_every_format_opencv_writes_is_recognised_from_its_first_bytes(tmp_path):
+    """The first-bytes check must not refuse an image OpenCV reads: every format the installed OpenCV can
+    encode is recognised from its first 64 KB, and still read whole."""
+    import cv2
+
+    from ibvsplan.io.images import looks_like_image, quiet_stderr, read_gray
+
+    gray = (np.arange(48 * 64, dtype=np.uint32).reshape(48, 64) % 251).astype(np.uint8)
+    written = []
+    for ext in (".png", ".jpg", ".bmp", ".tif", ".webp", ".jp2", ".pgm", ".ppm", ".pbm", ".pam", ".pfm", ".ras", ".hdr",
+                ".gif", ".avif", ".exr", ".pnm"):
+        buf = None
+        for img in (gray, cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)):  # some writers want colour (.ppm, .gif)
+            src = img.astype(np.float32) / 255 if ext in (".pfm", ".hdr", ".exr") else img
+            try:
+                with quiet_stderr():
+                    ok, enc = cv2.imencode(ext, src)
+            except cv2.error:
+                continue  # not built into this OpenCV (.exr)
+            if ok:
+                buf = enc
+                break
+        if buf is None:
+            continue
+        assert looks_like_image(buf.tobytes()[:65536]), ext
+        (tmp_path / f"x{ext}").write_bytes(buf.tobytes())
+        assert read_gray(tmp_path / f"x{ext}").shape == (48, 64), ext
+        written.append(ext)
+    assert {".png", ".jpg", ".bmp", ".tif", ".pgm", ".ppm", ".webp"} <= set(written), written
+    assert not looks_like_image(bytes(4096)) and not looks_like_image(b"") and not looks_like_image(b"%PDF-1.7\n")
+
+
+OOM_CHILD = '''
+import contextlib, io, resource, sys
+from ibvsplan._entry import main
+
+HEADROOM_MB, ARGS = int(sys.argv[1]), sys.argv[2:]
+
+
+def run(args):
+    sys.argv = ["ibvsplan", *args]
+    try:
+        main()
+    except SystemExit as exc:
+        return exc.code
+    return 0
+
+
+with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    run([a.replace("BIG", "small") for a in ARGS])  # warm-up at full memory: the imports, the codecs' state
+status = open("/proc/self/status").read()
+vm = int(status.split("VmSize:")[1].split()[0]) * 1024
+resource.setrlimit(resource.RLIMIT_AS, (vm + HEADROOM_MB * 1024**2, resource.RLIM_INFINITY))  # as ulimit -v
+sys.exit(run([a.replace("BIG", "big") for a in ARGS]))
+'''
+
+
+@pytest.fixture(scope="module")
+def oom_inputs(tmp_path_factory):
+    """big.jpg / big2.jpg: an 8000x6000 colour gradient (0.8 MB as JPEG, 144 MB decoded), big.bag with it twice as
+    CompressedImage; small.* the same at 160x120 (the child's warm-up)."""
+    import cv2
+
+    from ibvsplan.io.bag_writer import BagWriter
+
+    d = tmp_path_factory.mktemp("oom")
+    h, w = 6000, 8000
+    x8 = (np.arange(w, dtype=np.uint32) * 255 // w).astype(np.uint8)
+    y8 = (np.arange(h, dtype=np.uint32) * 255 // h).astype(np.uint8)
+    big = np.empty((h, w, 3), np.uint8)
+    big[:, :, 0] = x8[None, :]
+    big[:, :, 1] = y8[:, None]
+    big[:, :, 2] = x8[None, :] // 2 + y8[:, None] // 2
+    for name, img in (("big", big), ("small", np.ascontiguousarray(big[::50, ::50]))):
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 50])
+        (d / f"{name}.jpg").write_bytes(buf.tobytes())
+        (d / f"{name}2.jpg").write_bytes(buf.tobytes())
+        with BagWriter(d / f"{name}.bag") as bw:
+            for i in range(2):
+                bw.compressed("/cam/image_raw/compressed", T0 + i * DT, buf, "jpeg")
+    return d
+
+
+@pytest.mark.parametrize("case,headroom_mb", [("info_image", 64), ("plan_images", 64), ("plan_bag", 64), ("info_bag", 64),
+                                               ("batch_bag", 64), ("plan_images_features", 700)])
+def test_out_of_memory_is_said_so_not_a_corrupt_file(oom_inputs, tmp_path, case, headroom_mb):
+    """Under ``ulimit -v`` a failed allocation while decoding was "image cannot be decoded (Insufficient memory ...);
+    the file is corrupt" (exit 3), and one past the decoding (feature detection) an internal error (70): it is an
+    out-of-memory error (exit 2, what, where, hint).  The child warms up on small inputs, then caps its address
+    space (RLIMIT_AS) at what it uses plus ``headroom_mb`` and reads an 8000x6000 colour JPEG (a 144 MB decode),
+    alone or as a bag's CompressedImage; 700 MB decode both images of a pair, not more."""
+    import shutil
+
+    for f in oom_inputs.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    (tmp_path / "child.py").write_text(OOM_CHILD)
+    args = {"info_image": ["info", "BIG.jpg"], "plan_images": ["plan", "BIG.jpg", "BIG2.jpg", "-o", "p.csv"],
+            "plan_bag": ["plan", "BIG.bag", "-o", "p.csv"], "info_bag": ["info", "BIG.bag"],
+            "batch_bag": ["batch", "BIG.bag", "-o", "plans", "-q"],
+            "plan_images_features": ["plan", "BIG.jpg", "BIG2.jpg", "-o", "p.csv"]}[case]
+    r = subprocess.run([sys.executable, "child.py", str(headroom_mb), *args], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=300)
+    if case == "batch_bag":
+        assert r.returncode == 1, r.stderr
+        row = (tmp_path / "plans" / "summary.csv").read_text()
+        assert "out of memory while decoding" in row and "corrupt" not in row, row
+        return
+    assert r.returncode == 2, r.stderr
+    assert len(r.stderr.splitlines()) == 1, r.stderr
+    assert "out of memory while" in r.stderr and "--max-pixels" in r.stderr and "corrupt" not in r.stderr, r.stderr
+    if case != "plan_images_features":
+        assert "out of memory while decoding" in r.stderr and "8000x6000" in r.stderr, r.stderr

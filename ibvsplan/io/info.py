@@ -90,13 +90,16 @@ def describe(path: "str | os.PathLike[str]", max_pixels: "int | None" = None) ->
 
 def describe_image(path: Path, max_pixels: "int | None" = None) -> dict[str, Any]:
     """``kind: image``: ``width``, ``height``, ``channels``, ``bit_depth``, ``dtype``, ``format``."""
-    from .images import decode_bytes
+    from ..errors import on_out_of_memory
+    from .images import decode_bytes, read_image_file
 
-    try:
-        data = np.fromfile(str(path), dtype=np.uint8)
-    except OSError as exc:
-        raise InputError(f"cannot read input ({exc.strerror or exc})", where=str(path), hint="check the permissions") from None
-    img = decode_bytes(data, str(path), max_pixels=max_pixels) if data.size else None
+    with on_out_of_memory("reading the image", str(path)):
+        try:
+            data = read_image_file(path, "image", max_pixels)  # None: not an image, and not read whole
+        except OSError as exc:
+            raise InputError(f"cannot read input ({exc.strerror or exc})", where=str(path),
+                             hint="check the permissions") from None
+        img = decode_bytes(data, str(path), max_pixels=max_pixels) if data is not None else None
     if img is None:
         raise InputError("not a bag, an image or a camera file", where=str(path),
                          hint="give a ROS bag (.bag, .db3, .mcap, ROS2 folder), an image (PNG, JPEG, ...) or a "
@@ -266,7 +269,7 @@ def describe_bag(path: Path, max_pixels: "int | None" = None) -> dict[str, Any]:
     from .bag_writer import bag_kind
 
     where = str(path)
-    with bags.open_bag(path) as r, bags._reading(path):
+    with bags.open_bag(path) as r, bags.reading(path):
         conns = list(r.connections)
         n_msgs = int(r.message_count)
         empty = n_msgs == 0
@@ -290,7 +293,7 @@ def describe_bag(path: Path, max_pixels: "int | None" = None) -> dict[str, Any]:
             elif t["default"] and not t["decodable"]:
                 note = f"not decodable: {t['decode_error']}"
         infos = []
-        pairs = {t: bags._camera_info_topic(r, t) for t in img_topics}
+        pairs = {t: bags.camera_info_topic(r, t) for t in img_topics}
         for t in info_topics:
             infos.append(_info_topic(r, t, scanned[t], sorted(i for i, c in pairs.items() if c == t)))
         others = [{"topic": t, "type": _short(cs[0].msgtype), "count": int(sum(c.msgcount for c in cs))}
@@ -328,14 +331,14 @@ def _scan(r: Any, topics: dict[str, list[Any]]) -> dict[str, _Scan]:
     out = {t: _Scan() for t in topics}
     lazy = {}
     for t, conns in topics.items():
-        times = bags._index_times(conns)
+        times = bags.index_times(conns)
         if times is None:
             lazy[t] = conns
             continue
         s = out[t]
         s.times = times
         if times:
-            chosen = bags._select_seek(r, conns, times, {"first": 0, "last": len(times) - 1}, {}, t)
+            chosen = bags.select_seek(r, conns, times, {"first": 0, "last": len(times) - 1}, {}, t)
             s.first, s.last = (chosen["first"][2], chosen["first"][3]), (chosen["last"][2], chosen["last"][3])
     if lazy:
         topic_of = {id(c): t for t, cs in lazy.items() for c in cs}
@@ -369,7 +372,7 @@ def _msg_facts(msg: Any, msgtype: str) -> dict[str, Any]:
 
     if msgtype == bags.IMAGE_MSGTYPE:
         enc = str(msg.encoding)
-        dts, ch = bags._ENC.get(enc, (None, None))
+        dts, ch = bags.ENCODINGS.get(enc, (None, None))
         return {"encoding": enc, "width": int(msg.width), "height": int(msg.height), "step": int(msg.step),
                 "channels": ch, "bit_depth": None if dts is None else np.dtype(dts).itemsize * 8,
                 "bigendian": bool(msg.is_bigendian)}
@@ -415,7 +418,7 @@ def _image_topic(r: Any, topic: str, msgtype: str, s: _Scan, max_pixels: "int | 
         "index_range": [0, n - 1] if n else None,
         "time_range_s": [0.0, fr["span_s"]] if n else None,
     }
-    d["camera_info"] = bags._camera_info_topic(r, topic)
+    d["camera_info"] = bags.camera_info_topic(r, topic)
     size = (d["width"], d["height"]) if d["width"] and d["height"] else None
     cam, notes = bags.read_camera_info(r, topic, size, where)
     d["calibration"] = None if cam is None else cam.source
