@@ -255,7 +255,8 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
     from .estimation.motion import check_motion_mode, segment_motions
     from .estimation.report import assemble_report
     from .estimation.selection import select
-    from .estimation.twoview import RANSAC_PX, route_needs_K, two_view_model
+    from .estimation.registry import RANSAC_PX
+    from .estimation.routes import route_needs_K, two_view_model
     from .estimation.verification import verify
 
     # Every RANSAC is seeded where it runs; this also pins anything OpenCV draws elsewhere (same input ->

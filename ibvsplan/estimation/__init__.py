@@ -7,10 +7,13 @@ Stages, in the order ``ibvsplan.pipeline.estimate_geometry`` runs them (contract
 2. ``calibration``      ``prior_camera`` (file, bag, options; ``camera.CameraModel``) and ``calibrate`` ->
    ``Calibration`` (self-calibration, focal check)
 3. ``motion``           ``segment_motions`` -> ``MotionSegmentation`` (static / moving sets, ``--motion``)
-4. ``twoview``          ``two_view_model`` -> ``TwoViewModel`` (routes registry ``TWO_VIEW_ROUTES``)
+4. ``routes``           ``two_view_model`` -> ``TwoViewModel`` (contract and registry ``TWO_VIEW_ROUTES`` in
+   ``registry``; the routes ``twoview`` (essential), ``probe``, ``infinity`` register themselves there, and
+   ``routes`` imports them all)
 5. ``verification``     ``verify`` -> ``Verification`` (evidence, neighbour support; ``evidence`` has the NFA)
 6. ``selection``        ``select`` -> ``Selection``
 
-``report`` holds ``EstimationReport``.  Heavy modules import cv2/pycolmap, so import them explicitly (this
+``report`` holds ``EstimationReport``; ``geometry`` the leaf helpers every stage may import (rotation angle,
+homogeneous points, skew, Sampson distance, hull spread: they import nothing of ibvsplan, so no circle).  Heavy modules import cv2/pycolmap, so import them explicitly (this
 package's ``__init__`` imports nothing).
 """

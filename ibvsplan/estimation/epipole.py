@@ -21,7 +21,7 @@ from typing import Iterable
 
 import numpy as np
 
-from .twoview import rotation_angle_deg
+from .geometry import homog, rotation_angle_deg, sampson_px, skew
 
 __all__ = ["homog", "sampson_px", "estimate_epipole", "refine_epipole", "depths_given_epipole", "skew", "RouteResult"]
 
@@ -59,27 +59,6 @@ class RouteResult:
     def theta_deg(self) -> float:
         """Rotation angle of G (similar to R: same eigenvalues, so trace G = 1 + 2 cos theta)."""
         return rotation_angle_deg(self.G_0_from_1)
-
-
-def homog(p: np.ndarray) -> np.ndarray:
-    """(n, 2) pixels -> (n, 3) homogeneous [u, v, 1]."""
-    p = np.asarray(p, np.float64).reshape(-1, 2)
-    return np.hstack([p, np.ones((p.shape[0], 1))])
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """[v]_x (3, 3): ``skew(a) @ b == cross(a, b)``."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def sampson_px(F: np.ndarray, p0_px: np.ndarray, p1_px: np.ndarray) -> np.ndarray:
-    """Signed Sampson distance (px, first-order geometric error, H&Z eq. 11.9) of ``p0^T F p1 = 0``; (n,)."""
-    x0, x1 = homog(p0_px), homog(p1_px)
-    Fx1 = x1 @ F.T          # lines in image 0
-    Ftx0 = x0 @ F           # lines in image 1
-    r = np.einsum("ij,ij->i", x0, Fx1)
-    den = Fx1[:, 0] ** 2 + Fx1[:, 1] ** 2 + Ftx0[:, 0] ** 2 + Ftx0[:, 1] ** 2
-    return r / np.sqrt(np.maximum(den, 1e-300))
 
 
 def _similarity(p: np.ndarray) -> np.ndarray:

@@ -25,10 +25,13 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import EstimationError
-from .epipole import RouteResult, depths_given_epipole, estimate_epipole, homog
-from .twoview import rotation_angle_deg
+from .epipole import RouteResult, depths_given_epipole, estimate_epipole
+from .evidence import MAX_LOG10_NFA, SAMPLE_SIZE, alpha_transfer, log10_nfa
+from .geometry import homog, rotation_angle_deg
+from .geometry import transfer as _transfer
+from .registry import TwoViewModel, register_route
 
-__all__ = ["InfinityResult", "estimate_infinity", "MIN_FAR", "MIN_NEAR", "FAR_PARALLAX_PX", "RANSAC_PX"]
+__all__ = ["infinity_route", "InfinityResult", "estimate_infinity", "MIN_FAR", "MIN_NEAR", "FAR_PARALLAX_PX", "RANSAC_PX"]
 
 MIN_FAR = 8
 MIN_NEAR = 8
@@ -73,11 +76,6 @@ class InfinityResult(RouteResult):
     def __post_init__(self) -> None:
         self._freeze((("G_0_from_1", (3, 3)), ("g_0_from_1", (3,))), ("kept", "far_inliers"),
                      ("Z0_rel", "Z1_rel", "residual_px"), "match")
-
-
-def _transfer(H: np.ndarray, p: np.ndarray) -> np.ndarray:
-    q = homog(p) @ H.T
-    return q[:, :2] / q[:, 2:3]
 
 
 def _refine_near(G, g, Z0, Z1, p0, p1):
@@ -188,3 +186,35 @@ def estimate_infinity(p0_px: np.ndarray, p1_px: np.ndarray, far_mask: np.ndarray
     checks["theta_deg"] = rotation_angle_deg(G)
     return InfinityResult(G_0_from_1=G, g_0_from_1=g * s, Z0_rel=Z0 * s, Z1_rel=Z1 * s, kept=idx, far_inliers=i_far[inl],
                           residual_px=res, checks=checks, warnings=tuple(warnings))
+
+
+# ====================================================================== the route (two-view registry)
+@register_route("infinity", needs_K=False)
+def infinity_route(p0, p1, calibration, *, far_mask=None, ransac_px: float = RANSAC_PX, exact: bool = False,
+                    image_size=None, **_ignored) -> TwoViewModel:
+    """Points at infinity (``estimation.infinity``): G is the homography of the far matches (``far_mask`` (k,)
+    bool), g and the near depths follow from eq. 3; no K.  The far matches are no inliers (no finite depth:
+    they are not planned); ``candidates`` are the near matches.  Refused (exit 5) when the far homography does
+    not beat chance (a-contrario NFA, ``image_size`` (w, h) needed for it)."""
+
+    if far_mask is None:
+        raise EstimationError("the infinity route needs the far matches",
+                              hint="give --infinity-roi X,Y,W,H or --infinity-mask MASK.png")
+    far = np.asarray(far_mask, bool).ravel()
+    thr = max(ransac_px, 3.0) if exact else ransac_px
+    r = estimate_infinity(p0, p1, far, ransac_px=thr)
+    checks = dict(r.checks)
+    if image_size is not None:
+        nfa = log10_nfa(int(far.sum()), int(r.far_inliers.size), SAMPLE_SIZE["homography"], alpha_transfer(thr, image_size))
+        checks["far_log10_nfa"] = round(float(nfa), 1) if np.isfinite(nfa) else None
+        if not nfa <= MAX_LOG10_NFA:
+            raise EstimationError(
+                f"the far matches do not show one homography clearly enough ({r.far_inliers.size} of {int(far.sum())} "
+                f"fit it, log10 NFA {nfa:.1f}: no better than chance)",
+                hint="put --infinity-roi X,Y,W,H (or --infinity-mask) over far structure with texture, or drop the "
+                     "far region and use --probe PROBE or --camera FILE")
+    unobservable = not np.any(r.g_0_from_1)
+    return TwoViewModel(route="infinity", model="infinity", G_0_from_1=r.G_0_from_1, g_0_from_1=r.g_0_from_1,
+                        inliers=r.kept, Z0_rel=r.Z0_rel, Z1_rel=r.Z1_rel, residual_px=r.residual_px,
+                        theta_deg=r.theta_deg, depths="unobservable" if unobservable else "observable",
+                        method="infinity", warnings=r.warnings, candidates=np.flatnonzero(~far), checks=checks)

@@ -48,10 +48,11 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import EstimationError
-from .epipole import RouteResult, depths_given_epipole, estimate_epipole, homog, sampson_px, skew
-from .twoview import rotation_angle_deg
+from .epipole import RouteResult, depths_given_epipole, estimate_epipole
+from .geometry import homog, rotation_angle_deg, sampson_px, skew
+from .registry import TwoViewModel, register_route
 
-__all__ = ["ProbeResult", "estimate_probe", "join_tracks", "TranslationTest", "probe_translation_test", "MIN_TRACKS",
+__all__ = ["probe_route", "ProbeResult", "estimate_probe", "join_tracks", "TranslationTest", "probe_translation_test", "MIN_TRACKS",
            "MIN_PROBE_FLOW_PX", "PROBE_TEST_STAT", "PROBE_EXCESS_RATIO", "PROBE_WEAK_RATIO", "MIN_OFF_PLANE",
            "MAX_G_REL_STD", "WARN_G_REL_STD", "RANSAC_PX"]
 
@@ -980,3 +981,24 @@ def estimate_probe(p0_px: np.ndarray, p2_px: np.ndarray, p1_px: np.ndarray, *, r
     checks["epipole_probe"] = [float(v) for v in e / np.linalg.norm(e)]
     return ProbeResult(G_0_from_1=G, g_0_from_1=g, e_0_from_2=e, Z0_rel=Z0k, Z1_rel=Z1k, Z2_rel=Z2k, kept=keep,
                        residual_px=res.max(axis=1), checks=checks, warnings=tuple(warnings))
+
+
+# ====================================================================== the route (two-view registry)
+@register_route("probe", needs_K=False)
+def probe_route(p0, p1, calibration, *, p2_px=None, ransac_px: float = RANSAC_PX, exact: bool = False,
+                 **_ignored) -> TwoViewModel:
+    """The translation probe (``estimation.probe``): G, g and the depths from the tracks p0 (initial), ``p2_px``
+    (probe: the initial camera translated without rotating) and p1 (goal), without K.
+
+    ``p2_px`` (k, 2): ideal pixels of the same tracks in the probe view.  The probe module refuses (exit 5) a
+    probe that was not a pure translation, tracks coplanar within noise and an undetermined G."""
+    if p2_px is None:
+        raise EstimationError("the probe route needs the tracks' points in the probe view",
+                              hint="give --probe PROBE (images), --probe-index I / --probe-time S (bags), or --matches "
+                                   "FILE with u2,v2 columns")
+    p2 = np.asarray(p2_px, np.float64).reshape(-1, 2)
+    thr = max(ransac_px, 3.0) if exact else ransac_px
+    r = estimate_probe(p0, p2, p1, ransac_px=thr)  # its refusals' hints name the way out (the calibrated route)
+    return TwoViewModel(route="probe", model="probe", G_0_from_1=r.G_0_from_1, g_0_from_1=r.g_0_from_1,
+                        inliers=r.kept, Z0_rel=r.Z0_rel, Z1_rel=r.Z1_rel, residual_px=r.residual_px,
+                        theta_deg=r.theta_deg, method="probe", warnings=r.warnings, checks=r.checks)

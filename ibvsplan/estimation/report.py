@@ -88,7 +88,7 @@ def assemble_report(features: str, corr, cal, seg, model, ver, P0: np.ndarray, P
     """The report of one estimate from the stages' outputs (Correspondences, Calibration, MotionSegmentation,
     TwoViewModel, Verification) and the kept points ``P0``, ``P1`` (m, 2) with residuals ``res`` (m,); adds the
     stages' warnings and the general ones (few inliers, poor spread, ...) to ``warnings`` (in order)."""
-    from .selection import spread_fraction
+    from .geometry import spread_fraction
     from .twoview import FEW_INLIERS
 
     cam = cal.camera

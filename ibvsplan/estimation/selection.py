@@ -18,9 +18,12 @@ Rule (deterministic, so ids are stable across runs on the same input):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from dataclasses import dataclass
+from .geometry import spread_fraction
+from .verification import RATIO_MARGIN, WELL_SUPPORTED_PX
 
 __all__ = ["select_points", "DEFAULT_POINTS", "spread_fraction", "Selection", "select"]
 
@@ -74,16 +77,6 @@ def select_points(p0_px: np.ndarray, p1_px: np.ndarray, residual_px: np.ndarray 
     return np.sort(cand[chosen])
 
 
-def spread_fraction(p_px: np.ndarray, image_size: tuple[int, int]) -> float:
-    """Area of the convex hull of the points as a fraction of the image area."""
-    import cv2
-
-    if p_px.shape[0] < 3:
-        return 0.0
-    hull = cv2.convexHull(p_px.astype(np.float32))
-    return float(cv2.contourArea(hull)) / float(image_size[0] * image_size[1])
-
-
 @dataclass(frozen=True)
 class Selection:
     """Output contract of :func:`select`: ``index`` (m,) sorted indices into the model's inliers."""
@@ -116,14 +109,10 @@ def select(model, verification, p0_px: np.ndarray, p1_px: np.ndarray, n: int | N
     if u.size < 3:
         raise EstimationError(f"only {u.size} confirmed inliers lie inside the field of view",
                               hint="check the distortion coefficients of --camera, or give more matches")
-    from .verification import WELL_SUPPORTED_PX
-
     prefer = []
     if verification.checked:
         prefer.append(verification.disagreement_px[u] <= WELL_SUPPORTED_PX)
     if score is not None and ratio_threshold is not None:
-        from .verification import RATIO_MARGIN
-
         prefer.append(np.asarray(score, float)[inl[u]] <= ratio_threshold - RATIO_MARGIN)
     pick = select_points(P0[u], P1[u], model.residual_px[u], n, image_size, fov, prefer=prefer)
     return Selection(u[pick])

@@ -35,6 +35,9 @@ Model choice (documented rule):
    ``g = 0`` with a warning (G from the rotation).
 
 Scale: zeta is fixed so that the median initial depth Z0 of the inliers is 1.
+
+This module is the calibrated route ``essential`` of the two-view registry (``registry``: the contract
+``TwoViewModel``, re-exported here with ``two_view_model`` and ``register_route`` for older imports).
 """
 
 from __future__ import annotations
@@ -44,17 +47,22 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import EstimationError
+from .geometry import homog as _h
+from .geometry import rotation_angle_deg
+from .geometry import transfer as _transfer
+from .geometry import translation_effect_px as _translation_effect_px
+from .registry import (K_FREE_ROUTES, RANSAC_PX, TWO_VIEW_ROUTES, RouteConfig, TwoViewModel, register_route,
+                       route_needs_K, two_view_model)
 
 __all__ = ["TwoViewResult", "estimate_two_view", "PLANAR_RATIO", "MIN_PARALLAX_DEG", "RANSAC_PX", "rotation_angle_deg",
            "TwoViewModel", "two_view_model", "register_route", "TWO_VIEW_ROUTES", "TRANSLATION_PX", "route_needs_K",
-           "K_FREE_ROUTES"]
+           "K_FREE_ROUTES", "RouteConfig"]
 
 PLANAR_RATIO = 0.85
 MIN_PARALLAX_DEG = 0.5
 #: triangulated points whose median off-plane distance is below this fraction of their depth
 #: (or below the triangulation noise, 2 x threshold/f / parallax) make the scene planar
 PLANE_REL_TOL = 0.005
-RANSAC_PX = 1.5
 ROTATION_TRANSFER_PX = 1.0
 EIG_UNIT_TOL = 0.01
 MIN_INLIERS_E = 8
@@ -67,10 +75,6 @@ TRANSLATION_PX = 1.0
 #: recoverPose's cheirality test counts points up to this depth (in baselines): in effect no cap (far points
 #: are inliers of the rotation; the triangulation below and the parallax test judge their depths)
 CHEIRALITY_MAX_DEPTH = 1e9
-
-
-def rotation_angle_deg(R: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))
 
 
 @dataclass
@@ -91,15 +95,6 @@ class TwoViewResult:
     homography_solutions: list = field(default_factory=list)
     homography_choice: int | None = None
     warnings: list = field(default_factory=list)
-
-
-def _h(p):
-    return np.hstack([p, np.ones((p.shape[0], 1))])
-
-
-def _transfer(H, p):
-    q = _h(p) @ H.T
-    return q[:, :2] / q[:, 2:3]
 
 
 def _polar(M):
@@ -370,135 +365,6 @@ def _planar_result(H, K, p0, p1, inlH, nE, nH, choice, warnings):
                          homography_solutions=summary, homography_choice=k + 1, warnings=warnings)
 
 
-# ====================================================================== stage 3: the two-view model (contract)
-@dataclass(frozen=True)
-class TwoViewModel:
-    """Output contract of the two-view stage (any route): what the planner needs, per inlier.
-
-    ``route``: the route's name (``essential``: essential matrix / homography with a K; issue 9 adds K-free
-    routes); ``model``: ``essential | homography | rotation`` (or the route's own name);
-    ``G_0_from_1`` (3, 3), ``g_0_from_1`` (3,) (paper eq. 3, frame 0 = initial); ``inliers`` (k,) sorted
-    indices into the points given to the route; ``Z0_rel``, ``Z1_rel`` (k,) > 0 depths up to zeta;
-    ``residual_px`` (k,); ``depths``: ``observable`` or ``unobservable`` (g = 0: the image paths do not depend
-    on them; Z1 = 1); ``R_0_from_1``, ``t_0_from_1``: the Euclidean motion when a K was used (else None);
-    ``method``: set by a route that does not use the calibration stage's K (else None); ``candidates``: sorted
-    indices of the points the inliers were drawn from, when the route used the others for something else (the
-    far matches of the ``infinity`` route fix G and get no depth; None = every point given), so that the
-    evidence counts the right matches; ``checks``: the route's own numbers (the ``probe`` route's
-    pure-translation test, coplanarity guard and G uncertainty; the ``infinity`` route's far-homography fit),
-    recorded in the report under the route's name."""
-
-    route: str
-    model: str
-    G_0_from_1: np.ndarray
-    g_0_from_1: np.ndarray
-    inliers: np.ndarray
-    Z0_rel: np.ndarray
-    Z1_rel: np.ndarray
-    residual_px: np.ndarray
-    theta_deg: float
-    depths: str = "observable"
-    R_0_from_1: np.ndarray | None = None
-    t_0_from_1: np.ndarray | None = None
-    num_inliers_E: int = 0
-    num_inliers_H: int = 0
-    parallax_deg: float | None = None
-    homography_solutions: tuple = ()
-    homography_choice: int | None = None
-    method: str | None = None
-    warnings: tuple[str, ...] = ()
-    candidates: np.ndarray | None = None
-    checks: dict = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        from ..types import as_array
-
-        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen)
-        if self.candidates is not None:
-            cand = np.asarray(self.candidates, dtype=np.int64).ravel()
-            if cand.size and (cand.min() < 0 or np.any(np.diff(cand) <= 0)):
-                raise ValueError("TwoViewModel.candidates must be sorted unique non-negative indices")
-            cand.setflags(write=False)
-            set_("candidates", cand)
-        set_("checks", dict(self.checks))
-        set_("G_0_from_1", as_array(self.G_0_from_1, (3, 3), "G"))
-        set_("g_0_from_1", as_array(self.g_0_from_1, (3,), "g"))
-        inl = np.asarray(self.inliers, dtype=np.int64).ravel()
-        if inl.size and (inl.min() < 0 or np.any(np.diff(inl) <= 0)):
-            raise ValueError("TwoViewModel.inliers must be sorted unique non-negative indices")
-        inl.setflags(write=False)
-        set_("inliers", inl)
-        k = inl.size
-        for name in ("Z0_rel", "Z1_rel", "residual_px"):
-            set_(name, as_array(getattr(self, name), (k,), name))
-        if np.any(self.Z0_rel <= 0) or np.any(self.Z1_rel <= 0):
-            raise ValueError("TwoViewModel depths must be positive")
-        if self.depths not in ("observable", "unobservable"):
-            raise ValueError(f"bad depths flag {self.depths!r}")
-        if self.R_0_from_1 is not None:
-            set_("R_0_from_1", as_array(self.R_0_from_1, (3, 3), "R"))
-        if self.t_0_from_1 is not None:
-            set_("t_0_from_1", as_array(self.t_0_from_1, (3,), "t"))
-        set_("homography_solutions", tuple(self.homography_solutions))
-        set_("warnings", tuple(self.warnings))
-
-    @property
-    def n(self) -> int:
-        return int(self.inliers.size)
-
-    @property
-    def n_candidates(self) -> int | None:
-        """How many points the inliers were drawn from (None: all the points given to the route)."""
-        return None if self.candidates is None else int(self.candidates.size)
-
-
-#: name -> route(p0_px, p1_px, calibration, **options) -> TwoViewModel.  A route receives the ideal pixels of
-#: the matches chosen by the motion stage and the calibration stage's result; it may ignore K (set
-#: ``TwoViewModel.method``).  Unknown options must be accepted (``**options``) so that routes stay pluggable.
-TWO_VIEW_ROUTES: dict = {}
-#: routes registered with ``needs_K=False``: the pipeline then skips self-calibration and writes K only when one
-#: was given (file, bag CameraInfo, --focal); it is then used for the undistortion and the camera path only
-K_FREE_ROUTES: set = set()
-
-
-def register_route(name: str, *, needs_K: bool = True):
-    """Decorator: register a two-view route under ``name`` (see ``TWO_VIEW_ROUTES``).  ``needs_K=False``: the
-    route finds G without the calibration stage's K (``K_FREE_ROUTES``)."""
-
-    def deco(fn):
-        TWO_VIEW_ROUTES[name] = fn
-        if needs_K:
-            K_FREE_ROUTES.discard(name)
-        else:
-            K_FREE_ROUTES.add(name)
-        return fn
-
-    return deco
-
-
-def route_needs_K(name: str) -> bool:
-    """Does the two-view route ``name`` use the calibration stage's K for G?"""
-    return name not in K_FREE_ROUTES
-
-
-def two_view_model(p0_px: np.ndarray, p1_px: np.ndarray, calibration, route: str = "essential", **options) -> TwoViewModel:
-    """Stage 3: G, g and depths from matched ideal pixels ``p0_px``, ``p1_px`` (k, 2) by the named route."""
-    try:
-        fn = TWO_VIEW_ROUTES[route]
-    except KeyError:
-        raise EstimationError(f"unknown two-view route {route!r}", hint=f"use one of {sorted(TWO_VIEW_ROUTES)}") from None
-    return fn(np.asarray(p0_px, np.float64).reshape(-1, 2), np.asarray(p1_px, np.float64).reshape(-1, 2), calibration, **options)
-
-
-def _translation_effect_px(G: np.ndarray, g: np.ndarray, p1: np.ndarray, Z1: np.ndarray) -> np.ndarray:
-    """How far (px) the translation moves each point beyond the rotation: |pi(G Z1 p1 + g) - pi(G p1)|."""
-    w_rot = _h(p1) @ G.T
-    w = w_rot * Z1[:, None] + g
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = np.linalg.norm(w[:, :2] / w[:, 2:3] - w_rot[:, :2] / w_rot[:, 2:3], axis=1)
-    return np.nan_to_num(d, nan=np.inf)
-
-
 def _model_from_result(r: TwoViewResult, depths: str = "observable") -> TwoViewModel:
     if r.model == "rotation":
         depths = "unobservable"
@@ -555,59 +421,3 @@ def _essential_route(p0, p1, calibration, *, homography_solution="auto", ransac_
                     "planning the pure rotation (g = 0), the depths are unobservable"])
                 return _model_from_result(rot)
     return _model_from_result(r)
-
-
-# ====================================================================== calibration-free routes (issue 9)
-@register_route("probe", needs_K=False)
-def _probe_route(p0, p1, calibration, *, p2_px=None, ransac_px: float = RANSAC_PX, exact: bool = False,
-                 **_ignored) -> TwoViewModel:
-    """The translation probe (``estimation.probe``): G, g and the depths from the tracks p0 (initial), ``p2_px``
-    (probe: the initial camera translated without rotating) and p1 (goal), without K.
-
-    ``p2_px`` (k, 2): ideal pixels of the same tracks in the probe view.  The probe module refuses (exit 5) a
-    probe that was not a pure translation, tracks coplanar within noise and an undetermined G."""
-    from .probe import estimate_probe
-
-    if p2_px is None:
-        raise EstimationError("the probe route needs the tracks' points in the probe view",
-                              hint="give --probe PROBE (images), --probe-index I / --probe-time S (bags), or --matches "
-                                   "FILE with u2,v2 columns")
-    p2 = np.asarray(p2_px, np.float64).reshape(-1, 2)
-    thr = max(ransac_px, 3.0) if exact else ransac_px
-    r = estimate_probe(p0, p2, p1, ransac_px=thr)  # its refusals' hints name the way out (the calibrated route)
-    return TwoViewModel(route="probe", model="probe", G_0_from_1=r.G_0_from_1, g_0_from_1=r.g_0_from_1,
-                        inliers=r.kept, Z0_rel=r.Z0_rel, Z1_rel=r.Z1_rel, residual_px=r.residual_px,
-                        theta_deg=r.theta_deg, method="probe", warnings=r.warnings, checks=r.checks)
-
-
-@register_route("infinity", needs_K=False)
-def _infinity_route(p0, p1, calibration, *, far_mask=None, ransac_px: float = RANSAC_PX, exact: bool = False,
-                    image_size=None, **_ignored) -> TwoViewModel:
-    """Points at infinity (``estimation.infinity``): G is the homography of the far matches (``far_mask`` (k,)
-    bool), g and the near depths follow from eq. 3; no K.  The far matches are no inliers (no finite depth:
-    they are not planned); ``candidates`` are the near matches.  Refused (exit 5) when the far homography does
-    not beat chance (a-contrario NFA, ``image_size`` (w, h) needed for it)."""
-    from .evidence import MAX_LOG10_NFA, SAMPLE_SIZE, alpha_transfer, log10_nfa
-    from .infinity import estimate_infinity
-
-    if far_mask is None:
-        raise EstimationError("the infinity route needs the far matches",
-                              hint="give --infinity-roi X,Y,W,H or --infinity-mask MASK.png")
-    far = np.asarray(far_mask, bool).ravel()
-    thr = max(ransac_px, 3.0) if exact else ransac_px
-    r = estimate_infinity(p0, p1, far, ransac_px=thr)
-    checks = dict(r.checks)
-    if image_size is not None:
-        nfa = log10_nfa(int(far.sum()), int(r.far_inliers.size), SAMPLE_SIZE["homography"], alpha_transfer(thr, image_size))
-        checks["far_log10_nfa"] = round(float(nfa), 1) if np.isfinite(nfa) else None
-        if not nfa <= MAX_LOG10_NFA:
-            raise EstimationError(
-                f"the far matches do not show one homography clearly enough ({r.far_inliers.size} of {int(far.sum())} "
-                f"fit it, log10 NFA {nfa:.1f}: no better than chance)",
-                hint="put --infinity-roi X,Y,W,H (or --infinity-mask) over far structure with texture, or drop the "
-                     "far region and use --probe PROBE or --camera FILE")
-    unobservable = not np.any(r.g_0_from_1)
-    return TwoViewModel(route="infinity", model="infinity", G_0_from_1=r.G_0_from_1, g_0_from_1=r.g_0_from_1,
-                        inliers=r.kept, Z0_rel=r.Z0_rel, Z1_rel=r.Z1_rel, residual_px=r.residual_px,
-                        theta_deg=r.theta_deg, depths="unobservable" if unobservable else "observable",
-                        method="infinity", warnings=r.warnings, candidates=np.flatnonzero(~far), checks=checks)

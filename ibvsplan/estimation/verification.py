@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import EstimationError
 from .evidence import MAX_LOG10_NFA, SAMPLE_SIZE, alpha_epipolar, alpha_transfer, log10_nfa
-from .twoview import rotation_angle_deg
+from .geometry import rotation_angle_deg, spread_fraction, translation_effect_px
 
 __all__ = ["Verification", "verify", "neighbour_disagreement", "rotation_spread_deg", "fold_spread", "FoldSpread",
            "TRANSLATION_SPREAD_WARN_DEG", "MAX_ROTATION_SPREAD_DEG", "MIN_INLIERS", "MIN_INLIER_RATIO", "MIN_SPREAD",
@@ -207,8 +207,6 @@ def verify(model, p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple[int, i
     chosen motion) and neighbour support of its inliers.  ``refit(p0, p1) -> TwoViewModel``: the same route on
     a subset (for the rotation's stability).  Raises EstimationError (exit 5) with the numbers when the
     evidence is too weak (natural features only)."""
-    from .selection import spread_fraction
-
     n = int(p0_px.shape[0]) if model.n_candidates is None else model.n_candidates
     k = model.n
     P0, P1 = p0_px[model.inliers], p1_px[model.inliers]
@@ -265,9 +263,7 @@ def verify(model, p0_px: np.ndarray, p1_px: np.ndarray, image_size: tuple[int, i
                 hint="check that both images show the same scene; try a --roi on the object, a target (--features "
                      "chessboard:COLSxROWS | aruco:DICT | apriltag:FAMILY), or --matches FILE")
     if spread_t is not None and spread_t > TRANSLATION_SPREAD_WARN_DEG:
-        from .twoview import _translation_effect_px
-
-        eff = float(np.max(_translation_effect_px(model.G_0_from_1, model.g_0_from_1, P1, model.Z1_rel)))
+        eff = float(np.max(translation_effect_px(model.G_0_from_1, model.g_0_from_1, P1, model.Z1_rel)))
         warnings.append(f"the translation direction varies by {spread_t:.1f} deg across {FOLDS} folds of the {k} inliers "
                         f"(it moves the points by at most {eff:.0f} px beyond the rotation, so the image paths depend "
                         "on it little; the camera path does): a longer camera move, a target or more texture would do better")
