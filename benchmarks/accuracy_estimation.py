@@ -28,8 +28,23 @@ import numpy as np
 
 from ibvsplan.errors import IbvsplanError
 from ibvsplan.estimation.camera import CameraModel
-from ibvsplan.pipeline import estimate_geometry, geometry_from_inputs
+from ibvsplan.options import EstimationOptions, options_from_kwargs
+from ibvsplan.pipeline import geometry_from_inputs as _geometry_from_inputs
 from ibvsplan.synthetic_images import render_pair
+
+
+def estimate_geometry(img0, img1, **options):
+    """``ibvsplan.pipeline.estimate_geometry`` with the options as keywords; the report as a dict (as in the file)."""
+    from ibvsplan.pipeline import estimate_geometry as estimate
+
+    geom, rep = estimate(img0, img1, EstimationOptions(**options))
+    return geom, rep.to_dict()
+
+
+def geometry_from_inputs(inputs, **options):
+    """``ibvsplan.pipeline.geometry_from_inputs`` with the CLI's option names as keywords; the report as a dict."""
+    geom, rep = _geometry_from_inputs(inputs, *options_from_kwargs(options))
+    return geom, rep.to_dict()
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("IBVSPLAN_SHARED_DATA", REPO.parent / "shared" / "data"))

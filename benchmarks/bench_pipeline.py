@@ -42,19 +42,20 @@ def make_pair(d: Path) -> tuple[Path, Path]:
 def stages(a: Path, b: Path, features: str, out: Path) -> dict[str, float]:
     from ibvsplan.core.planner import plan
     from ibvsplan.io.plan_file import write_plan
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import geometry_from_inputs
 
     t0 = time.perf_counter()
-    geom, rep = geometry_from_inputs([str(a), str(b)], features=features)
+    geom, rep = geometry_from_inputs([str(a), str(b)], EstimationOptions(features=features))
     t1 = time.perf_counter()
     p = plan(geom)
     t2 = time.perf_counter()
     write_plan(p, out)
     t3 = time.perf_counter()
-    tm = dict(rep["timings_s"])
+    tm = dict(rep.timings_s)
     return {"load": tm.get("load", 0.0), "detect": tm.get("detect", 0.0), "match": tm.get("match", 0.0),
             "estimate": tm.get("estimate", 0.0), "plan": t2 - t1, "write": t3 - t2, "in-process total": t3 - t0,
-            "_inliers": rep["inliers"], "_matches": rep["matches"], "_focal": rep["focal_source"]}
+            "_inliers": rep.inliers, "_matches": rep.matches, "_focal": rep.focal_source}
 
 
 def main() -> None:

@@ -1,21 +1,22 @@
 """Options shared by `estimate`, `plan` and `batch` for bag inputs (owned by the bag stage).
 
-Only click may be imported at module level (CLI start-up time).  The keyword
-arguments (``topic``, ``initial_index``, ``goal_index``, ``initial_time``,
-``goal_time``, ``frames``, ``probe_index``, ``probe_time``; all default None) are passed unchanged to
-``ibvsplan.pipeline.geometry_from_inputs``, which forwards them to
-``ibvsplan.io.bags.read_image_pair`` when the input is a bag.
+Only click and ``ibvsplan.options`` (standard library only) may be imported at module level (CLI start-up
+time).  The keyword arguments (``topic``, ``initial_index``, ``goal_index``, ``initial_time``,
+``goal_time``, ``frames``, ``probe_index``, ``probe_time``; all default None) make the
+:class:`ibvsplan.options.FrameSelection` of :func:`frame_bundle`, which ``ibvsplan.pipeline.geometry_from_inputs``
+passes to ``ibvsplan.io.bags.read_image_pair`` when the input is a bag.
 """
 
 from __future__ import annotations
 
 import click
 
-from ._common import check_with
+from ibvsplan.options import BAG_OPTION_NAMES, FrameSelection
+
+from ._common import given_options, parse_with
 from ._help import BAG, in_group
 
-BAG_OPTION_NAMES = ("topic", "initial_index", "goal_index", "initial_time", "goal_time", "frames", "probe_index",
-                    "probe_time")
+__all__ = ["bag_options", "frame_bundle", "BAG_OPTION_NAMES"]
 
 
 def bag_options(f):
@@ -62,7 +63,7 @@ def bag_options(f):
             "--frames",
             default=None,
             metavar="START:STOP",
-            callback=check_with("ibvsplan.io.bags:parse_frame_range"),
+            callback=parse_with("ibvsplan.options:parse_frames"),
             help="Bag: use only this range of frames (slice semantics, negative from the end); the indices "
             "count inside it, e.g. --frames 100:400 plans from frame 100 to frame 399.",
         ),
@@ -85,6 +86,6 @@ def bag_options(f):
     return in_group(BAG, *opts)(f)  # --help heading (cli/_help.py)
 
 
-def bag_kwargs(kwargs: dict) -> dict:
-    """The bag options out of a command's kwargs (for passing on)."""
-    return {k: kwargs.get(k) for k in BAG_OPTION_NAMES}
+def frame_bundle(ctx: click.Context, kwargs: dict) -> FrameSelection:
+    """The FrameSelection of a command's keywords, with the names of the bag options the command line gave."""
+    return FrameSelection(**{n: kwargs[n] for n in BAG_OPTION_NAMES}, given=given_options(ctx, BAG_OPTION_NAMES))

@@ -134,6 +134,40 @@ def check_with(target: str) -> Callable:
     return callback
 
 
+def parse_with(target: str) -> Callable:
+    """A click callback parsing an option with the library's parser ``"module:function"`` (``ibvsplan.options``).
+
+    The parser is imported only when the option is given, and its result (a tuple of them for a ``multiple``
+    option) is what the command receives: the typed value its option bundle holds.  Its IbvsplanError becomes a
+    click BadParameter, i.e. a usage error (exit 2) naming the option.  Defaults pass unchanged (the bundle's
+    constructor reads them; and ``plan --geometry`` must not import the estimation stack)."""
+
+    def callback(ctx: click.Context, param: click.Parameter, value):  # noqa: ANN001, ANN202
+        if value is None or value == ():
+            return value  # (an empty string is parsed: `--margin ''` is a usage error)
+        if ctx.get_parameter_source(param.name) == click.core.ParameterSource.DEFAULT:
+            return value
+        import importlib
+
+        module, _, fn = target.partition(":")
+        parse = importlib.import_module(module)
+        for name in fn.split("."):
+            parse = getattr(parse, name)
+        try:
+            return tuple(parse(v) for v in value) if isinstance(value, tuple) else parse(value)
+        except IbvsplanError as exc:
+            msg = exc.what + (f"; {exc.hint}" if exc.hint else "")
+            raise click.BadParameter(msg, ctx=ctx, param=param) from None
+
+    return callback
+
+
+def given_options(ctx: click.Context, names: Sequence[str]) -> frozenset:
+    """The parameters among ``names`` that the command line gave (not left at their default)."""
+    src = click.core.ParameterSource
+    return frozenset(n for n in names if ctx.get_parameter_source(n) not in (None, src.DEFAULT, src.DEFAULT_MAP))
+
+
 def _finite(value, rv, typ: click.ParamType, param, ctx):  # noqa: ANN001, ANN202
     import math
 
@@ -208,9 +242,11 @@ def check_output_not_input(output: "str | None", *inputs: "str | None") -> None:
 
 def max_pixels_option(f):
     """``--max-pixels N``: images (files and bag messages) above N pixels are refused before decoding."""
+    from ibvsplan.options import DEFAULT_MAX_PIXELS
+
     from ._help import INPUT, option
 
     return option(
         "--max-pixels", group=INPUT, type=click.IntRange(min=1), default=None, metavar="N",
         help="Refuse images with more than N pixels (checked from the file or message header, before any "
-             "decoding: a decompression bomb is not decoded). [default: 100000000]")(f)
+             f"decoding: a decompression bomb is not decoded). [default: {DEFAULT_MAX_PIXELS}]")(f)

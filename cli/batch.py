@@ -6,15 +6,15 @@ import sys
 
 import click
 
-from ._bag_options import BAG_OPTION_NAMES, bag_options
-from ._common import check_with, info, max_pixels_option, run
-from ._estimation_options import estimation_options
+from ibvsplan.options import (ALGORITHM_NAMES, DEFAULT_ALGORITHM, DEFAULT_MARGIN_PX, DEFAULT_SAMPLES,
+                              PLAN_OPTION_NAMES, PlanRequest)
+
+from ._bag_options import bag_options, frame_bundle
+from ._common import check_with, given_options, info, max_pixels_option, parse_with, run
+from ._estimation_options import estimation_bundle, estimation_options
 from ._help import BATCH, OUTPUT, PLANNING, GroupedCommand
 
-PLAN_OPTS = ("algorithm", "samples", "margin", "duration", "select_point")
-BATCH_OWN = ("bags", "out_dir", "jobs", "keep_going", "force", "shard", "quiet", "write_bag", "normalized",
-             "camera_path") + PLAN_OPTS
-ALGORITHM_NAMES = ("a", "b", "c", "cmin")
+PLAN_OPTS = PLAN_OPTION_NAMES
 
 
 @click.command(
@@ -58,9 +58,11 @@ ALGORITHM_NAMES = ("a", "b", "c", "cmin")
                    "initial camera, translation up to scale), as `ibvsplan plan --camera-path`.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar and no per-bag messages on stderr.")
 @click.option("--algorithm", "-a", type=click.Choice(ALGORITHM_NAMES), default=None,
-              help="Planning algorithm, as in `ibvsplan plan`. [default: cmin]")
-@click.option("--samples", "-n", type=click.IntRange(min=2), default=None, help="Samples of tau, as in `ibvsplan plan`. [default: 101]")
-@click.option("--margin", default=None, callback=check_with("ibvsplan.types:Margins.parse"), metavar="PX|L,R,T,B", help="FOV safety margin in px, as in `ibvsplan plan`. [default: 20]")
+              help=f"Planning algorithm, as in `ibvsplan plan`. [default: {DEFAULT_ALGORITHM}]")
+@click.option("--samples", "-n", type=click.IntRange(min=2), default=None,
+              help=f"Samples of tau, as in `ibvsplan plan`. [default: {DEFAULT_SAMPLES}]")
+@click.option("--margin", default=None, callback=parse_with("ibvsplan.options:parse_margin"), metavar="PX|L,R,T,B",
+              help=f"FOV safety margin in px, as in `ibvsplan plan`. [default: {DEFAULT_MARGIN_PX:g}]")
 @click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="S",
               help="Time each plan over S seconds (adds a t column), as in `ibvsplan plan`.")
 @click.option("--select-point", default=None, metavar="I", help="Algorithm b: the point on a straight image line.")
@@ -94,19 +96,21 @@ def batch(**kw) -> None:
     Exit code 0 when every bag is ok or skipped, 1 when any bag failed (the others are
     still processed and written), 2 for a usage error, 3 when DIR cannot be created.
     """
-    run(lambda: _batch(kw))
+    ctx = click.get_current_context()
+    run(lambda: _batch(kw, ctx))
 
 
-def _batch(kw: dict) -> None:
+def _batch(kw: dict, ctx: click.Context) -> None:
     from ibvsplan.batch import run_batch
+    from ibvsplan.options import check_usage
 
-    plan_opts = {k: kw[k] for k in PLAN_OPTS if kw[k] is not None}
-    input_opts = {k: v for k, v in kw.items() if k not in BATCH_OWN}
-    for k in BAG_OPTION_NAMES:
-        input_opts.setdefault(k, None)
-    from ibvsplan.pipeline import check_route_options
-
-    check_route_options(True, input_opts)  # --probe (an image) and conflicting routes: a usage error, not N failures
+    est, frames = estimation_bundle(ctx, kw), frame_bundle(ctx, kw)
+    req = PlanRequest(**{k: kw[k] for k in PLAN_OPTS if kw[k] is not None}, normalized=kw["normalized"],
+                      given=given_options(ctx, PLAN_OPTS))
+    check_usage(est, frames, bag=True)  # --probe (an image) and conflicting routes: a usage error, not N failures
+    # the workers get the options in the CLI's spelling (the options fingerprint of each plan is over them)
+    input_opts = {**est.as_kwargs(), **frames.as_kwargs()}
+    plan_opts = req.as_kwargs(given_only=True)
     quiet = kw["quiet"]
     show_bar = not quiet and sys.stderr.isatty()
     errors: list[str] = []

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import click
 
-from ._bag_options import bag_options
+from ._bag_options import bag_options, frame_bundle
 from ._common import check_output_not_input, info, input_label, max_pixels_option, run, warn
-from ._estimation_options import estimation_options
+from ._estimation_options import estimation_bundle, estimation_options, input_files
 from ._help import OUTPUT, GroupedCommand
 
 
@@ -41,12 +41,11 @@ def estimate(inputs, output, **opts):
     """
 
     label = input_label("estimate", inputs)
+    ctx = click.get_current_context()
 
     def work():
-        from ibvsplan.io.geometry_file import save_geometry
+        from ibvsplan.io.geometry_file import check_geometry_path, save_geometry
         from ibvsplan.pipeline import geometry_from_inputs
-
-        from ibvsplan.io.geometry_file import check_geometry_path
 
         if len(inputs) not in (1, 2):
             raise click.UsageError(f"give INITIAL GOAL (two images) or one bag, got {len(inputs)} inputs")
@@ -56,21 +55,23 @@ def estimate(inputs, output, **opts):
             from ibvsplan.errors import InputError
 
             raise InputError(f"output directory {str(parent)!r} does not exist", where=output, hint="create it first")
-        check_output_not_input(output, *inputs, opts.get("camera"), opts.get("matches"), *(opts.get("mask") or ()),
-                               opts.get("probe"), opts.get("infinity_mask"))
-        geom, report = geometry_from_inputs(list(inputs), **opts)
+        check_output_not_input(output, *inputs, *input_files(opts))
+        geom, report = geometry_from_inputs(list(inputs), estimation_bundle(ctx, opts), frame_bundle(ctx, opts))
         save_geometry(geom, output)
-        for w in report.get("warnings", []):
+        for w in report.warnings:
             warn(w, label)
         info(summary_line(report, label, output))
 
     run(work, label)
 
 
-def summary_line(r: dict, label: str = "estimate", output: str | None = None) -> str:
-    """One stderr line summarising an estimation report (``label``: e.g. ``estimate[a.png b.png]``); it ends with
-    the route that found G: for the calibrated route the model it used (``route essential | homography | rotation
-    (calibrated | self-calibrated | coarse-guess)``), else ``route probe``, ``route infinity``."""
+def summary_line(r, label: str = "estimate", output: str | None = None) -> str:
+    """One stderr line summarising an estimation report (an ``EstimationReport``, or its ``to_dict()``; ``label``:
+    e.g. ``estimate[a.png b.png]``); it ends with the route that found G: for the calibrated route the model it
+    used (``route essential | homography | rotation (calibrated | self-calibrated | coarse-guess)``), else
+    ``route probe``, ``route infinity``.  The numbers are those of the report's file record (rounded)."""
+    if hasattr(r, "to_dict"):
+        r = r.to_dict()
     method = r.get("method", "")
     probe, inf = r.get("probe") or {}, r.get("infinity") or {}
     what = f"{r['matches']} tracks in 3 views" if method == "probe" else f"{r['matches']} matches"

@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import click
 
-from ._bag_options import bag_options
-from ._common import check_output_not_input, check_with, info, input_label, max_pixels_option, run, warn
-from ._estimation_options import estimation_options
+from ibvsplan.options import ALGORITHM_NAMES, DEFAULT_ALGORITHM, DEFAULT_MARGIN_PX, DEFAULT_SAMPLES, PlanRequest
+
+from ._bag_options import bag_options, frame_bundle
+from ._common import check_output_not_input, given_options, info, input_label, max_pixels_option, parse_with, run, warn
+from ._estimation_options import estimation_bundle, estimation_options, input_files
 from ._help import INPUT, OUTPUT, PLANNING, GroupedCommand
 
-ALGORITHM_NAMES = ("a", "b", "c", "cmin")
+#: the planning and output options of `plan` (ibvsplan.options.PlanRequest)
+REQUEST_OPTIONS = ("algorithm", "samples", "margin", "duration", "select_point", "normalized", "camera_path",
+                   "write_bag", "output")
 
 
 def summary_line(plan, label: str = "plan", output: str | None = None) -> str:
@@ -35,13 +39,14 @@ def summary_line(plan, label: str = "plan", output: str | None = None) -> str:
 @click.option("--geometry", "geometry_path", type=click.Path(dir_okay=False, allow_dash=True),
               help="Geometry YAML (p0, p1, Z0, Z1, G, g, image_size[, fov]); '-' = stdin.  "
                    "Without it, INPUTS (two images or one bag) are estimated first.")
-@click.option("--algorithm", "-a", type=click.Choice(ALGORITHM_NAMES), default="cmin", show_default=True,
+@click.option("--algorithm", "-a", type=click.Choice(ALGORITHM_NAMES), default=DEFAULT_ALGORITHM, show_default=True,
               help="a: straight camera line (eq. 5); b: straight image line for one point (eq. 6); "
                    "c: the paper's algorithm C; cmin: continuous minimal visibility correction.")
-@click.option("--samples", "-n", type=click.IntRange(min=2), default=101, show_default=True,
+@click.option("--samples", "-n", type=click.IntRange(min=2), default=DEFAULT_SAMPLES, show_default=True,
               help="Number of tau samples (including tau = 0 and 1).")
-@click.option("--margin", default=None, callback=check_with("ibvsplan.types:Margins.parse"), metavar="PX|L,R,T,B",
-              help="Safety margin inside the FOV, one value or left,right,top,bottom px (paper: 100,100,100,50); 0 = none.  [default: 20]")
+@click.option("--margin", default=None, callback=parse_with("ibvsplan.options:parse_margin"), metavar="PX|L,R,T,B",
+              help="Safety margin inside the FOV, one value or left,right,top,bottom px (paper: 100,100,100,50); "
+                   f"0 = none.  [default: {DEFAULT_MARGIN_PX:g}]")
 @click.option("--duration", type=click.FloatRange(min=0.0, min_open=True), default=None, metavar="S",
               help="Time the plan over S seconds (quintic profile, zero velocity at both ends); adds a t column "
                    "and the exact velocities du_dt, dv_dt, dZ_dt (px/s; of the written pixels).")
@@ -85,6 +90,8 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
     """
 
     label = input_label("plan", [geometry_path] if geometry_path is not None else inputs)
+    ctx = click.get_current_context()
+    given = given_options(ctx, REQUEST_OPTIONS)
 
     def work():
         from ibvsplan.io.plan_file import plan_format
@@ -94,21 +101,24 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
         if geometry_path is None and not inputs:
             raise click.UsageError("give --geometry FILE, or INPUTS (two images or one bag)")
         plan_format(output)  # unknown suffix -> error before any work
-        ins = (geometry_path, *inputs, input_opts.get("camera"), input_opts.get("matches"), *(input_opts.get("mask") or ()),
-               input_opts.get("probe"), input_opts.get("infinity_mask"))
-        for o in (output, camera_path, write_bag):
+        req = PlanRequest(algorithm=algorithm, samples=samples, margin=margin, duration=duration,
+                          select_point=select_point, normalized=normalized, camera_path=camera_path,
+                          write_bag=write_bag, output=output, given=given)
+        ins = (geometry_path, *inputs, *input_files(input_opts))
+        for o in (req.output, req.camera_path, req.write_bag):
             check_output_not_input(o, *ins)
-        _check_outputs(output, camera_path, write_bag)
-        need = "--normalized" if normalized else "--camera-path" if camera_path else None
-        kfree = input_opts.get("probe") or input_opts.get("infinity_roi") or input_opts.get("infinity_mask")
-        if need and geometry_path is None and len(inputs) == 2 and kfree and input_opts.get("camera") is None \
-                and input_opts.get("focal") is None:
+        _check_outputs(req.output, req.camera_path, req.write_bag)
+        est = estimation_bundle(ctx, input_opts)
+        need = "--normalized" if req.normalized else "--camera-path" if req.camera_path else None
+        kfree = est.probe is not None or est.far_given
+        if need and geometry_path is None and len(inputs) == 2 and kfree and est.camera is None and est.focal is None:
             # a calibration-free route on images without --camera/--focal has no K at all: refuse before the work
             from types import SimpleNamespace
 
             from ibvsplan.core.kinematics import known_K
 
             known_K(SimpleNamespace(K=None, meta={}), need)
+        report = None
         if geometry_path is not None:
             from ibvsplan.io.geometry_file import load_geometry
 
@@ -118,21 +128,20 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
 
             from .estimate import summary_line as estimate_summary
 
-            geom, report = geometry_from_inputs(list(inputs), **input_opts)
-            for w in report.get("warnings", []):
+            geom, report = geometry_from_inputs(list(inputs), est, frame_bundle(ctx, input_opts))
+            for w in report.warnings:
                 warn(w, label)
             info(estimate_summary(report, label=f"{label}: estimate"))
         K = None
-        if normalized or camera_path:
+        if req.normalized or req.camera_path:
             from ibvsplan.core.kinematics import known_K
 
-            K = known_K(geom, "--normalized" if normalized else "--camera-path")
+            K = known_K(geom, "--normalized" if req.normalized else "--camera-path")
         from ibvsplan.core.planner import plan as make_plan
         from ibvsplan.io.plan_file import write_plan
 
-        p = make_plan(geom, algorithm=algorithm, samples=samples, margin=margin, duration=duration,
-                      select_point=select_point, derivatives=2 if write_bag else 1)
-        if normalized:
+        p = make_plan(geom, **req.planner_kwargs(), derivatives=2 if req.write_bag else 1)
+        if req.normalized:
             from ibvsplan.core.kinematics import with_normalized
 
             p = with_normalized(p, K)  # of the undistorted pixels, before any re-distortion below
@@ -140,19 +149,21 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
 
         # planned in undistorted pixels: written (and its clearance reported) in raw pixels unless asked otherwise
         out = plan_to_output_pixels(p, geom)
-        write_plan(out, output)
-        if camera_path:
+        write_plan(out, req.output)
+        if req.camera_path:
             from ibvsplan.io.camera_path_file import write_camera_path
 
-            write_camera_path(p, camera_path, K)
-        if write_bag:
+            write_camera_path(p, req.camera_path, K)
+        if req.write_bag:
+            from ibvsplan.estimation.report import BagFrames
             from ibvsplan.io.bag_writer import write_plan_bag
 
-            stamps = ((geom.meta or {}).get("estimation") or {}).get("bag", {}).get("stamps_ns") or []
-            write_plan_bag(out, write_bag, stamp_ns=stamps[1] if len(stamps) > 1 else None, overwrite=True)
+            # the goal frame's time: the bag just estimated, or the one a geometry file was estimated from
+            frames = report.bag if report is not None else BagFrames.from_meta(geom.meta)
+            write_plan_bag(out, req.write_bag, stamp_ns=frames.goal_stamp_ns if frames else None, overwrite=True)
         for w in out.warnings:
             warn(w, label)
-        info(summary_line(out, label, output))  # clearance in the pixels that are written
+        info(summary_line(out, label, req.output))  # clearance in the pixels that are written
 
     run(work, label)
 

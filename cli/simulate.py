@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import click
 
-from ._common import check_with, info, input_label, run, warn
+from ibvsplan.options import ALGORITHM_NAMES
 
-ALGORITHM_NAMES = ("a", "b", "c", "cmin")
+from ._common import check_with, info, input_label, run, warn
 
 
 def _algorithms(ctx, param, value):  # noqa: ANN001 - click callback

@@ -2,7 +2,7 @@
 
 Per bag ``B`` (name ``N`` = the file or folder name without ``.bag``/``.db3``/``.mcap``):
 
-* work: ``ibvsplan.pipeline.geometry_from_inputs([B], **input_opts)`` ->
+* work: ``ibvsplan.pipeline.geometry_from_inputs([B], *options_from_kwargs(input_opts))`` ->
   ``ibvsplan.core.planner.plan(geometry, **plan_opts)`` ->
   ``ibvsplan.io.plan_file.write_plan`` to ``DIR/N.csv`` and ``DIR/N.yaml`` (each atomic);
 * optionally (``write_bag``) a copy of the bag with the plan added on ``/ibvsplan/plan``
@@ -214,21 +214,6 @@ def summary_name(shard: tuple[int, int] | None) -> str:
 # per-bag work (runs in the worker process)
 
 
-def _find_inliers(report: Any) -> Any:
-    """The inlier count from an estimation report (looks for a few likely keys, nested)."""
-    if not isinstance(report, dict):
-        return ""
-    for k in ("inliers", "n_inliers", "num_inliers", "inlier_count"):
-        if k in report and isinstance(report[k], (int, float)) and not isinstance(report[k], bool):
-            return int(report[k])
-    for v in report.values():
-        if isinstance(v, dict):
-            r = _find_inliers(v)
-            if r != "":
-                return r
-    return ""
-
-
 def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write_bag: bool = False,
                 normalized: bool = False, camera_path: bool = False) -> dict[str, Any]:
     """Plan for one bag and write ``DIR/N.csv`` and ``DIR/N.yaml``; returns the metrics of a summary row.
@@ -245,6 +230,7 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
     """
     from .core.planner import plan as plan_fn
     from .io.plan_file import write_plan
+    from .options import options_from_kwargs
     from .pipeline import geometry_from_inputs
 
     if not Path(bag).exists():
@@ -261,7 +247,9 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
                              hint="give bag files (.bag, .db3, .mcap), ROS2 bag folders, or folders of them "
                                   "(sub-folders of sub-folders are not searched: name them)")
         raise InputError("not a bag (ROS1 .bag, ROS2 folder, .db3 or .mcap)", where=bag)
-    geometry, report = geometry_from_inputs([bag], **input_opts)
+    # input_opts: the CLI's option names (EstimationOptions/FrameSelection.as_kwargs(): the options fingerprint is
+    # over them); parsed here into the bundles
+    geometry, report = geometry_from_inputs([bag], *options_from_kwargs(input_opts))
     K = None
     if normalized or camera_path:
         from .core.kinematics import known_K
@@ -279,8 +267,8 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
 
     # the estimation's warnings travel with the plan (as with `ibvsplan plan`, which prints them), and the
     # options fingerprint lets a later batch with other options redo this bag instead of skipping it
-    est_warnings = [w for w in (report.get("warnings", []) if isinstance(report, dict) else []) if w not in p.warnings]
-    inliers = _find_inliers(report)
+    est_warnings = [w for w in report.warnings if w not in p.warnings]
+    inliers = report.inliers
     p = dataclasses.replace(p, warnings=tuple(est_warnings) + tuple(p.warnings),
                             info={**p.info, "batch_options": options_fingerprint(input_opts, plan_opts, normalized),
                                   "batch_inliers": inliers})
@@ -296,8 +284,7 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
     if write_bag:
         from .io.bag_writer import copy_bag_with_plan
 
-        stamps = (report.get("bag") or {}).get("stamps_ns") if isinstance(report, dict) else None
-        copy_bag_with_plan(bag, outs[2], p, stamp_ns=stamps[1] if stamps else None, overwrite=True)
+        copy_bag_with_plan(bag, outs[2], p, stamp_ns=report.bag.goal_stamp_ns if report.bag else None, overwrite=True)
     # the YAML plan (it holds the options fingerprint) last: a failure part way leaves it stale, so the
     # next batch redoes the bag instead of skipping it
     write_plan(p, outs[1])

@@ -1,15 +1,21 @@
 """Inputs -> Geometry: the front half of the pipeline (images or a bag -> G, g, depths).
 
-Contract used by the `plan` and `estimate` commands:
+Contract used by the ``plan``, ``estimate`` and ``batch`` commands::
 
-    geometry_from_inputs(inputs: list[str], **options) -> tuple[Geometry, dict]
+    geometry_from_inputs(inputs: list[str], opts: EstimationOptions, frames: FrameSelection | None = None)
+        -> tuple[Geometry, EstimationReport]
 
-``inputs`` is two image paths (initial, goal) or one bag path; ``options`` are
-the keyword arguments added by ``cli/_estimation_options.py`` and
-``cli/_bag_options.py``.  Returns the Geometry (with the estimation report in
-``Geometry.meta``) and the report dict.  Raises IbvsplanError subclasses.
+``inputs`` is two image paths (initial, goal) or one bag path; ``opts`` and ``frames`` are the option bundles
+of :mod:`ibvsplan.options` (the CLI builds them).  Returns the Geometry (the report, without its timings, in
+``Geometry.meta['estimation']``) and the report.  Raises IbvsplanError subclasses.
 
-In-memory API: :func:`estimate_geometry` (arrays in, Geometry + report out).
+In-memory API: ``estimate_geometry(img0, img1, opts) -> (Geometry, EstimationReport)`` (arrays in).  It runs the
+stages of ``ibvsplan/estimation/`` (one contract each; README "Estimation"), one call per stage, on one
+:class:`_Estimate` (the state they fill in turn), after :func:`resolve_route` has chosen the two-view route::
+
+    images -> 1 correspondences -> 2a prior calibration, undistortion -> 3 motion segmentation
+           -> 2b calibration (self-calibration, focal check) -> 4 two-view model (G, g, Z0, Z1)
+           -> 5 verification (evidence, neighbour support) -> 6 selection -> report -> Geometry
 
 Pixels: with known lens distortion the matched points are undistorted, the
 geometry (``p0``, ``p1``, ``fov``) is in *undistorted* pixels (the pinhole model of
@@ -17,56 +23,37 @@ the paper), and ``meta['pixels'] = 'undistorted'``; ``meta['output_pixels']`` sa
 which pixels plans are to be written (``raw`` by default: what the controller
 measures; :func:`plan_to_output_pixels` re-distorts a plan), and ``meta['camera']``
 holds K and the distortion coefficients.  Without distortion both are ``raw``.
+
+Old API, kept for one release (DeprecationWarning): ``estimate_geometry(img0, img1, **keywords)`` (``camera``,
+``features``, ``roi0``, ``roi1``, ``mask0``, ``mask1``, ``points``, ...) and ``geometry_from_inputs(inputs,
+**options)`` (the CLI's option names); both return (Geometry, report dict) as before.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
+import warnings as _warnings
+from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
 
-from .errors import EstimationError, InputError
+from .errors import EstimationError, InputError, UsageError
+from .options import (BAG_OPTION_NAMES, EstimationOptions, FrameSelection, check_usage, options_from_kwargs,
+                      parse_infinity_roi, parse_points, parse_roi)
+from .options import parse_features as check_features
 from .types import FOV, Geometry
 
-__all__ = ["geometry_from_inputs", "estimate_geometry", "plan_to_output_pixels", "parse_roi", "parse_points",
-           "parse_infinity_roi", "check_route_options", "far_flags", "ESTIMATION_OPTION_DEFAULTS", "BAG_OPTION_NAMES"]
+__all__ = ["geometry_from_inputs", "estimate_geometry", "resolve_route", "Route", "plan_to_output_pixels",
+           "far_flags", "refuse_warned", "parse_roi", "parse_points", "parse_infinity_roi", "check_features",
+           "check_route_options", "ESTIMATION_OPTION_DEFAULTS", "BAG_OPTION_NAMES"]
 
-#: every keyword of the estimation options (``cli/_estimation_options.py``) with its default.
-ESTIMATION_OPTION_DEFAULTS: dict[str, Any] = {
-    "camera": None, "focal": None, "principal_point": None, "features": "sift", "matches": None,
-    "roi": (), "mask": (), "points": "12", "homography_solution": "auto", "undistorted_output": False,
-    "ransac_px": None, "motion": "auto", "probe": None, "infinity_roi": None, "infinity_mask": None,
-    "strict": False,
-}
-BAG_OPTION_NAMES = ("topic", "initial_index", "goal_index", "initial_time", "goal_time", "frames", "probe_index",
-                    "probe_time")
-
-
-def parse_roi(spec) -> tuple[float, float, float, float] | None:
-    """``"X,Y,W,H"`` (pixels, top-left corner + size) -> tuple; None passes through."""
-    if spec is None or spec == "":
-        return None
-    if isinstance(spec, str):
-        try:
-            vals = [float(s) for s in spec.replace(" ", "").split(",")]
-        except ValueError:
-            vals = []
-    else:
-        vals = [float(s) for s in spec]
-    if len(vals) != 4 or not all(np.isfinite(vals)) or vals[2] <= 0 or vals[3] <= 0:  # (NaN passes every comparison)
-        raise InputError(f"bad ROI {spec!r}", hint="give --roi X,Y,W,H in pixels (top-left corner, width, height)")
-    return tuple(vals)  # type: ignore[return-value]
-
-
-def parse_infinity_roi(spec) -> tuple[float, float, float, float] | None:
-    """``--infinity-roi X,Y,W,H`` (pixels of the initial image) -> tuple; None passes through."""
-    try:
-        return parse_roi(spec)
-    except InputError:
-        raise InputError(f"bad --infinity-roi {spec!r}",
-                         hint="give X,Y,W,H in pixels of the initial image (top-left corner, width, height)") from None
+#: every keyword of the old ``geometry_from_inputs(inputs, **options)`` with its default (as the CLI passed it);
+#: kept for one release: the defaults live in :class:`ibvsplan.options.EstimationOptions`
+ESTIMATION_OPTION_DEFAULTS: dict[str, Any] = {k: v for k, v in EstimationOptions().as_kwargs().items()
+                                              if k != "max_pixels"}
 
 
 def far_flags(p0_px: np.ndarray, image_size: tuple[int, int], roi=None, mask=None) -> np.ndarray:
@@ -104,101 +91,54 @@ def _check_far_region(image_size: tuple[int, int], roi=None, mask=None) -> np.nd
 
 
 def check_route_options(bag: bool, options: dict) -> None:
-    """Usage errors (exit 2) of the calibration-free routes' options, before any file is read.
-
-    ``bag``: the input is a bag; the bag options (``--topic``, ``--initial-index``, ...) need one.  ``--probe`` is an image (bags take ``--probe-index`` / ``--probe-time``, images
-    do not); the probe and the points at infinity are two routes (give one); one far region
-    (``--infinity-roi`` or ``--infinity-mask``); with far points the camera moves in a static world
-    (``--motion moving`` does not apply); ``--homography-solution`` belongs to the calibrated route."""
-    from .errors import UsageError
-
-    get = options.get
-    bag_probe = get("probe_index") is not None or get("probe_time") is not None
-    if get("probe") is not None and bag:
-        raise UsageError("--probe names a probe image, and the input is a bag",
-                         hint="take the bag's probe frame with --probe-index I or --probe-time S")
-    if bag_probe and not bag:
-        raise UsageError("--probe-index / --probe-time pick a bag's probe frame, and the inputs are images",
-                         hint="give the probe image with --probe PROBE")
-    given = [n for n in BAG_OPTION_NAMES if n not in ("probe_index", "probe_time") and get(n) is not None]
-    if given and not bag:  # silently ignored, they would plan for other frames than the user asked for
-        names = ", ".join("--" + n.replace("_", "-") for n in given)
-        raise UsageError(f"{names}: bag option(s) (they pick frames of a bag), and the inputs are two images",
-                         hint="drop the bag option(s), or give one bag as INPUT")
-    probe = get("probe") is not None or bag_probe
-    infinity = get("infinity_roi") is not None or get("infinity_mask") is not None
-    if get("infinity_roi") is not None and get("infinity_mask") is not None:
-        raise UsageError("both --infinity-roi and --infinity-mask given", hint="give one far region")
-    if probe and infinity:
-        raise UsageError("the translation probe and the points at infinity are two routes to G: give one",
-                         hint="drop --infinity-roi/--infinity-mask, or the probe option")
-    if infinity and str(get("motion") or "auto").lower() == "moving":
-        raise UsageError("--motion moving does not apply with points at infinity (the far structure is the static "
-                         "world the camera moves in)", hint="drop --motion moving (auto and all fit one motion)")
-    if (probe or infinity) and str(get("homography_solution") or "auto") != "auto":
-        raise UsageError("--homography-solution applies to the calibrated two-view route, not to the probe or "
-                         "the points at infinity", hint="drop --homography-solution")
+    """Old form of :func:`ibvsplan.options.check_usage` (a dict of the CLI's option names); kept for one release."""
+    _deprecated("check_route_options(bag, options)", "ibvsplan.options.check_usage(opts, frames, bag=...)")
+    check_usage(*options_from_kwargs(options), bag=bag)
 
 
-def check_features(spec: str) -> str:
-    """Validate a ``--features`` spelling (sift, orb, chessboard:CxR, aruco:DICT, apriltag:FAMILY)."""
-    from .estimation.features import FEATURE_KINDS
-    from .estimation.targets import is_target_spec, parse_target
-
-    s = str(spec).strip()
-    if is_target_spec(s):
-        parse_target(s)
-    elif s.lower() not in FEATURE_KINDS:
-        raise InputError(f"unknown feature detector {s!r}",
-                         hint="use sift, orb, chessboard:COLSxROWS, aruco:DICT_4X4_50 or apriltag:36h11")
-    return s
+def _deprecated(old: str, new: str) -> None:
+    _warnings.warn(f"{old} is deprecated (one release): use {new}", DeprecationWarning, stacklevel=3)
 
 
-def parse_points(spec) -> int | None:
-    """``--points N|all`` -> N or None (all)."""
-    if spec is None:
-        return None
-    if isinstance(spec, (int, np.integer)):
-        n = int(spec)
-    else:
-        s = str(spec).strip().lower()
-        if s == "all":
-            return None
-        try:
-            n = int(s)
-        except ValueError:
-            raise InputError(f"bad --points {spec!r}", hint="give a number >= 3 or 'all'") from None
-    if n < 3:
-        raise InputError(f"--points {n} is too few", hint="give at least 3 points (8-16 recommended) or 'all'")
-    return n
+# ------------------------------------------------------------------------------------------ the two-view route
+@dataclass(frozen=True)
+class Route:
+    """The two-view route of one estimate (:func:`resolve_route`): its ``name`` in the registry
+    (``ibvsplan.estimation.registry.TWO_VIEW_ROUTES``), whether it uses the calibration stage's K (``needs_K``),
+    the probe image (gray, the initial image's size; probe route from images) and the caller's route options."""
+
+    name: str
+    needs_K: bool
+    probe: np.ndarray | None = None
+    options: dict = field(default_factory=dict)
 
 
-def _per_image(values) -> tuple[Any, Any]:
-    """One value = both images; two = (initial, goal)."""
-    if values is None:
-        return None, None
-    if isinstance(values, (str, np.ndarray)) or (isinstance(values, tuple) and len(values) == 4 and not isinstance(values[0], (str, tuple, list))):
-        return values, values
-    vals = list(values)
-    if not vals:
-        return None, None
-    if len(vals) == 1:
-        return vals[0], vals[0]
-    if len(vals) == 2:
-        return vals[0], vals[1]
-    raise InputError(f"{len(vals)} values given for a per-image option", hint="give it once (both images) or twice (initial, goal)")
+def resolve_route(opts: EstimationOptions, img0: np.ndarray, route: str | None = None,
+                  route_options: dict | None = None) -> Route:
+    """The route of an estimate: ``route`` if given (an in-memory caller's choice), else what the options select:
+    a probe image -> ``probe``; a far region (``infinity_roi`` / ``infinity_mask``) -> ``infinity``; else the
+    calibrated route ``essential``.  UsageError (exit 2) for contradicting choices; InputError (exit 3) for a probe
+    image or a far region that does not fit the initial image ``img0`` (gray (H, W))."""
+    from .estimation.routes import route_needs_K
 
-
-def _principal_point(spec) -> tuple[float, float] | None:
-    if spec is None or spec == "":
-        return None
-    try:
-        vals = [float(s) for s in spec.split(",")] if isinstance(spec, str) else [float(s) for s in spec]
-    except ValueError:
-        vals = []
-    if len(vals) != 2:
-        raise InputError(f"bad --principal-point {spec!r}", hint="give U,V in pixels, e.g. 319.5,239.5")
-    return vals[0], vals[1]
+    name = route or "essential"
+    probe = opts.probe
+    if probe is not None or name == "probe":
+        if name not in ("essential", "probe") or opts.far_given:
+            raise UsageError("a probe image selects the probe route: give no other route and no far region")
+        name = "probe"
+        if probe is not None:
+            probe = _gray_like(probe, img0)
+    elif opts.far_given:
+        if name not in ("essential", "infinity"):
+            raise UsageError("a far region (infinity_roi / infinity_mask) selects the infinity route: give no other route")
+        if opts.motion == "moving":
+            raise UsageError("--motion moving does not apply with points at infinity", hint="use auto or all")
+        _check_far_region((img0.shape[1], img0.shape[0]), opts.infinity_roi, opts.infinity_mask)  # before matching
+        name = "infinity"
+    elif name == "infinity":
+        raise UsageError("the infinity route needs a far region", hint="give --infinity-roi X,Y,W,H or --infinity-mask MASK.png")
+    return Route(name, route_needs_K(name), probe, dict(route_options or {}))
 
 
 def _gray_pair(img0, img1) -> tuple[np.ndarray, np.ndarray]:
@@ -215,226 +155,448 @@ def _gray_pair(img0, img1) -> tuple[np.ndarray, np.ndarray]:
     return img0, img1
 
 
-def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features: str = "sift", matches=None,
-                      roi0=None, roi1=None, mask0=None, mask1=None, points: "int | str | None" = 12,
-                      focal: float | None = None, principal_point=None, homography_solution: "str | int" = "auto",
-                      undistorted_output: bool = False, ransac_px: float | None = None,
-                      timings: dict | None = None, motion: str = "auto", correspondences=None,
-                      route: str = "essential", route_options: dict | None = None, probe: np.ndarray | None = None,
-                      infinity_roi=None, infinity_mask=None) -> tuple[Geometry, dict]:
-    """Estimate the planner's geometry from two gray uint8 images (initial, goal).
+# ------------------------------------------------------------------------------------------ the stages
+@dataclass
+class _Estimate:
+    """One estimate's state, filled by the stage functions below in turn (each reads what the ones before set).
 
-    ``camera``: a CameraModel (file or bag) or None (self-calibrate).  ``focal`` / ``principal_point``
-    override its K (or define a pinhole camera).  ``features``: ``sift``, ``orb``, ``chessboard:CxR``,
-    ``aruco:DICT``, ``apriltag:FAMILY``.  ``matches``: (p0_px, p1_px[, ids]) raw pixels, skipping
-    detection (a ``Matches`` with ``.p2_px``, or a 4th item, gives the probe view's points); ``correspondences``:
-    a ready ``Correspondences`` (skips stage 1).  ``roi``: (x, y, w, h); ``mask``: uint8 array.  ``points``: N,
-    ``"all"`` or None (all).  ``motion``: ``auto | all | moving``.  ``route``: the two-view route
-    (``ibvsplan.estimation.twoview.TWO_VIEW_ROUTES``), ``route_options`` its extra keywords.
+    Pixels: ``p0u``, ``p1u`` (n, 2) ideal (undistorted) pixels of the correspondences ``corr`` (``p2u``: the probe
+    view's, ``far``: (n,) far flags of the infinity route); ``kept``: indices into ``corr`` of the planned points
+    (``sel.index`` into the model's inliers).  ``warnings`` collects the stages' warnings in order."""
 
-    Calibration-free routes (issue 9; no K needed, a given one only undistorts and is written for the camera
-    path): ``probe`` (a gray uint8 image of the initial camera translated without rotating, or ``route="probe"``
-    with matches that carry the probe points) selects the ``probe`` route; ``infinity_roi`` (x, y, w, h) or
-    ``infinity_mask`` (uint8 (H, W), non-zero = far) in the initial image select the ``infinity`` route (the far
-    matches fix G and are not planned).  Returns (Geometry, report dict); the report is also
-    ``Geometry.meta['estimation']``.
+    opts: EstimationOptions
+    route: Route
+    size: tuple[int, int]
+    thr: float
+    tm: dict
+    warnings: list = field(default_factory=list)
+    corr: Any = None
+    p2r: np.ndarray | None = None
+    far: np.ndarray | None = None
+    prior: Any = None
+    p0u: np.ndarray | None = None
+    p1u: np.ndarray | None = None
+    p2u: np.ndarray | None = None
+    seg: Any = None
+    cal: Any = None
+    config: Any = None
+    model: Any = None
+    ver: Any = None
+    fsens: Any = None
+    fov: FOV | None = None
+    sel: Any = None
+    kept: np.ndarray | None = None
 
-    The stages (``ibvsplan/estimation/``, one contract each; README "Estimation")::
+    @property
+    def chosen(self) -> np.ndarray:
+        """Indices into ``corr`` of the matches of the chosen motion (stage 3)."""
+        return self.seg.chosen
 
-        images -> 1 correspondences -> 2a prior calibration, undistortion -> 3 motion segmentation
-               -> 2b calibration (self-calibration, focal check) -> 4 two-view model (G, g, Z0, Z1)
-               -> 5 verification (evidence, neighbour support) -> 6 selection -> Geometry
-    """
-    import cv2
+    @property
+    def static(self) -> bool:
+        return self.seg.decision == "static"
 
-    from .errors import UsageError
-    from .estimation.calibration import Calibration, calibrate, coarse_guess, prior_camera
-    from .estimation.camera import coarse_camera
+    @property
+    def natural(self) -> bool:
+        """Natural features (descriptor matches), not target corners or a matches file."""
+        return self.corr.kind in ("sift", "orb")
+
+    @property
+    def K_known(self) -> bool:
+        """A K is written: the route used one, or one was given (file, bag CameraInfo, --focal)."""
+        return self.route.needs_K or self.prior is not None
+
+
+def _stage_correspondences(e: _Estimate, img0: np.ndarray, img1: np.ndarray, given=None) -> None:
+    """1: matched raw pixels (``given``: ready ``Correspondences``); with a probe, tracks in three views."""
     from .estimation.correspondences import find_correspondences, find_tracks
-    from .estimation.features import RATIO
-    from .estimation.motion import check_motion_mode, segment_motions
-    from .estimation.report import assemble_report
-    from .estimation.selection import select
-    from .estimation.registry import RANSAC_PX
-    from .estimation.routes import route_needs_K, two_view_model
+
+    o = e.opts
+    (r0, r1), (m0, m1) = o.roi, o.mask
+    if given is not None:
+        e.corr = given
+        if e.route.name == "probe":
+            e.p2r = np.asarray(e.route.options.get("p2_px"), np.float64).reshape(-1, 2)
+    elif e.route.name == "probe":
+        e.corr, e.p2r = find_tracks(img0, img1, e.route.probe, o.features, o.matches, r0, r1, m0, m1, timings=e.tm)
+    else:
+        e.corr = find_correspondences(img0, img1, o.features, o.matches, r0, r1, m0, m1, timings=e.tm)
+    if e.route.name == "infinity":
+        e.far = far_flags(e.corr.p0_px, e.size, o.infinity_roi, o.infinity_mask)
+
+
+def _stage_ideal_pixels(e: _Estimate) -> None:
+    """2a: the calibration known beforehand (file, bag, options) and the ideal pixels it gives."""
+    from .estimation.calibration import prior_camera
+
+    o = e.opts
+    e.prior, warns = prior_camera(o.camera, o.focal, o.principal_point, e.size)
+    e.warnings += list(e.corr.stats.get("warnings", [])) + list(warns)
+    if o.matches is not None and e.route.name != "probe" and getattr(o.matches, "p2_px", None) is not None:
+        e.warnings.append("the matches file's u2,v2 columns (probe points) are not used: give --probe PROBE (or "
+                          "--probe-index I for a bag) for the probe route")
+    undist = e.prior.undistort_px if e.prior is not None else (lambda q: np.asarray(q, np.float64).copy())
+    e.p0u, e.p1u = undist(e.corr.p0_px), undist(e.corr.p1_px)
+    e.p2u = undist(e.p2r) if e.p2r is not None else None
+    imaged = np.isfinite(e.p0u).all(1) & np.isfinite(e.p1u).all(1)  # NaN: beyond the fold of the lens model
+    if e.p2u is not None:
+        imaged &= np.isfinite(e.p2u).all(1)
+    if not imaged.all():
+        e.corr, e.p0u, e.p1u = e.corr.subset(imaged), e.p0u[imaged], e.p1u[imaged]
+        e.p2u = None if e.p2u is None else e.p2u[imaged]
+        e.far = None if e.far is None else e.far[imaged]
+        e.warnings.append(f"{int((~imaged).sum())} match(es) where the lens distortion model folds over (imaged by no "
+                          "ray) were dropped")
+
+
+def _stage_motion(e: _Estimate) -> None:
+    """3: which matches move together.  Points at infinity: the camera moves in a static world (the far structure
+    is part of it), so every match follows one motion (the route's RANSAC drops the others)."""
+    from .estimation.camera import coarse_camera
+    from .estimation.motion import segment_motions
+
+    o = e.opts
+    K_hint = e.prior.K if e.prior is not None else coarse_camera(e.size, None, o.principal_point).K
+    e.seg = segment_motions(e.p0u, e.p1u, e.size, K_hint, "all" if e.route.name == "infinity" else o.motion,
+                            ransac_px=e.thr, segment=e.natural or (o.motion == "moving" and not e.corr.exact))
+
+
+def _stage_calibration(e: _Estimate) -> None:
+    """2b: self-calibration, or a check of the given focal, on the chosen matches.  A K-free route needs none: a
+    given K is only used to undistort (2a) and for the camera path; without one, no K."""
+    from .estimation.calibration import Calibration, calibrate
+    from .estimation.camera import coarse_camera
+
+    c, pp, name = e.chosen, e.opts.principal_point, e.route.name
+    if e.route.needs_K:
+        e.cal = calibrate(e.p0u[c], e.p1u[c], e.prior, e.size, pp, check_focal=not e.corr.exact and not e.static,
+                          self_calibrate=not e.static)
+    elif e.prior is not None:
+        e.cal = Calibration(e.prior, "calibrated", True, f"not attempted: the {name} route finds G without K")
+    else:
+        e.cal = Calibration(coarse_camera(e.size, None, pp, source="none"), "coarse-guess", False,
+                            f"not attempted: the {name} route finds G without K")
+    e.warnings += list(e.cal.warnings)
+
+
+def _stage_two_view(e: _Estimate) -> None:
+    """4: the two-view model by the route, with one :class:`RouteConfig` for every call of this estimate."""
+    from .estimation.calibration import coarse_guess
+    from .estimation.routes import RouteConfig, two_view_model
+
+    c = e.chosen
+    extra = dict(e.route.options)
+    if e.p2u is not None:
+        extra["p2_px"] = e.p2u[c]
+    if e.far is not None:
+        extra["far_mask"] = e.far[c]
+    if not e.route.needs_K:
+        extra.setdefault("image_size", e.size)
+    e.config = RouteConfig(homography_solution=e.opts.homography_solution, ransac_px=e.thr, exact=e.corr.exact,
+                           static=e.static, extra=extra)
+    e.model = two_view_model(e.p0u[c], e.p1u[c], e.cal, e.route.name, e.config)
+    if e.cal.method == "self-calibrated" and e.model.model == "homography":
+        # a plane's homography does not determine the focal: pycolmap's shared-focal solver does not always flag
+        # the plane (few matches), and its focal then bends G (ViSP chessboard, SIFT: 257 px for 608, 8.7 deg off)
+        e.cal = coarse_guess(e.size, e.opts.principal_point, f"the scene is planar (the homography model was chosen): "
+                             f"the self-calibrated focal {e.cal.camera.fx:.0f} px is not determined by a plane")
+        e.warnings += list(e.cal.warnings)
+        e.model = two_view_model(e.p0u[c], e.p1u[c], e.cal, e.route.name, e.config)
+
+
+def _stage_verification(e: _Estimate) -> None:
+    """5: evidence and neighbour support (refit: the same route on a subset, for the rotation's stability; the
+    K-free routes have no R to compare, their own checks stand for it: the probe's G uncertainty, the far
+    homography's evidence); 5b with a coarse guess: does the answer depend on the focal the views do not fix?"""
+    from .estimation.routes import two_view_model
     from .estimation.verification import verify
+
+    c, cal, thr = e.chosen, e.cal, e.thr
+    refit_config = dataclasses.replace(e.config, static=False)
+
+    def refit(q0, q1):
+        return two_view_model(q0, q1, cal, e.route.name, refit_config)
+
+    e.ver = verify(e.model, e.p0u[c], e.p1u[c], e.size, kind=e.corr.kind, exact=e.corr.exact, ransac_px=thr,
+                   matches_total=e.corr.n, refit=refit if e.route.needs_K else None)
+    if e.route.needs_K and cal.method == "coarse-guess" and not e.static:
+        from .estimation.calibration import focal_sensitivity
+
+        e.fsens = focal_sensitivity(e.model, e.p0u[c], e.p1u[c], cal.camera.K, e.size,
+                                    max(thr, 3.0) if e.corr.exact else thr)
+        if e.fsens.verdict == "dependent":
+            raise EstimationError(e.fsens.message(), hint="give --camera FILE or --focal PX, or a calibration-free "
+                                                          "route (--probe PROBE; --infinity-roi X,Y,W,H)")
+
+
+def _stage_selection(e: _Estimate) -> None:
+    """6: the points to plan for, inside the field of view (the undistorted sensor with lens distortion)."""
+    from .estimation.features import RATIO
+    from .estimation.selection import select
+
+    c, cam, model = e.chosen, e.cal.camera, e.model
+    if cam.has_distortion:
+        r = cam.undistorted_fov()
+        if r is not None:
+            e.fov = FOV(*r)
+            inside = e.fov.contains(e.p0u[c][model.inliers], tol=0.0) & e.fov.contains(e.p1u[c][model.inliers], tol=0.0)
+            if not inside.all():
+                e.warnings.append(f"{int((~inside).sum())} inlier(s) outside the undistorted field of view were not used")
+    e.sel = select(model, e.ver, e.p0u[c], e.p1u[c], e.opts.points, e.size, e.fov,
+                   score=None if e.corr.score is None else e.corr.score[c], ratio_threshold=RATIO if e.natural else None)
+    e.kept = c[model.inliers[e.sel.index]]  # into the correspondences
+
+
+def _stage_report(e: _Estimate):
+    """The report: the stages' outputs and warnings (``ibvsplan.estimation.report.assemble_report``), the route's
+    own record, and where K did not come from."""
+    from .estimation.report import assemble_report
+
+    if not e.route.needs_K and e.prior is not None:
+        # the given K is not used for G: G checks it (K^-1 G K must be a rotation), for the camera path's sake
+        from .estimation.calibration import check_focal_against_G
+
+        chk, w = check_focal_against_G(e.model.G_0_from_1, e.prior, e.size, e.model.theta_deg,
+                                       e.model.checks.get("G_rel_std"))
+        e.cal = dataclasses.replace(e.cal, focal_check=chk)
+        e.warnings += list(w)
+    res = e.model.residual_px[e.sel.index]
+    rep = assemble_report(str(e.opts.features), e.corr, e.cal, e.seg, e.model, e.ver, e.p0u[e.kept], e.p1u[e.kept],
+                          res, e.size, e.thr, e.warnings)
+    if e.fsens is not None:
+        rep.focal_sensitivity = e.fsens.as_dict()
+    if e.route.name == "probe":
+        rep.probe = _route_record(e.model.checks, e.corr.stats, ("keypoints_probe", "matches_initial_goal",
+                                                                 "matches_initial_probe", "tracks"))
+    elif e.route.name == "infinity":
+        roi = e.opts.infinity_roi
+        rep.infinity = _route_record(e.model.checks, {
+            "region": ("roi " + ",".join(f"{v:g}" for v in roi)) if roi is not None else "mask",
+            "far_planned": 0,
+            "note": "the far matches fix G (their homography) and are not planned: they have no finite depth"}, None)
+    if not e.K_known:
+        rep.focal_px, rep.focal_source, rep.principal_point = None, "none", None
+    rep.pixels = "undistorted" if e.cal.camera.has_distortion else "raw"
+    rep.output_pixels = "undistorted" if (e.cal.camera.has_distortion and e.opts.undistorted_output) else "raw"
+    return rep
+
+
+def _geometry(e: _Estimate, rep) -> Geometry:
+    """The Geometry of a finished estimate, the report (without its timings: same inputs -> same bytes, Makefiles
+    compare outputs) in its meta."""
+    cam, kept, sel = e.cal.camera, e.kept, e.sel.index
+    zeta = "depths Z0, Z1 and g share one unknown scale zeta, fixed so that the median Z0 of the inliers is 1"
+    if e.model.depths == "unobservable":
+        zeta = "g = 0 (no observable translation): the depths are unobservable (Z1 = 1) and the image paths do not depend on them"
+    meta = {
+        "pixels": rep.pixels,
+        "output_pixels": rep.output_pixels,
+        "camera": cam.as_dict() if e.K_known else None,
+        "zeta_note": zeta,
+        "estimation": rep.to_dict(timings=False),
+    }
+    return Geometry(p0_px=e.p0u[kept], p1_px=e.p1u[kept], Z0_rel=e.model.Z0_rel[sel], Z1_rel=e.model.Z1_rel[sel],
+                    G_0_from_1=e.model.G_0_from_1, g_0_from_1=e.model.g_0_from_1, image_size=e.size, fov=e.fov,
+                    ids=tuple(e.corr.ids[i] for i in kept), K=cam.K if e.K_known else None, meta=meta)
+
+
+# ------------------------------------------------------------------------------------------ the drivers
+def estimate_geometry(img0: np.ndarray, img1: np.ndarray, opts: "EstimationOptions | None" = None, *,
+                      correspondences=None, route: str | None = None, route_options: dict | None = None,
+                      timings: dict | None = None, **old_keywords: Any):
+    """Estimate the planner's geometry from two gray uint8 images (initial, goal) -> (Geometry, EstimationReport).
+
+    ``opts``: the estimation options (:class:`ibvsplan.options.EstimationOptions`) with what they name in memory:
+    ``camera`` a CameraModel or None (self-calibrate), ``matches`` (p0_px, p1_px[, ids]) raw pixels or a
+    ``Matches`` (``.p2_px``: the probe view's points), ``mask`` arrays, ``probe`` a gray uint8 image (the initial
+    camera translated without rotating: the ``probe`` route), ``infinity_mask`` a uint8 (H, W) array (non-zero =
+    far: the ``infinity`` route, as ``infinity_roi``).  ``correspondences``: a ready ``Correspondences`` (skips
+    stage 1); ``route``: a two-view route by name (``ibvsplan.estimation.registry.TWO_VIEW_ROUTES``; default: what
+    the options select, :func:`resolve_route`), ``route_options`` its extra keywords; ``timings``: a dict the
+    stages add their seconds to.  The report is also ``Geometry.meta['estimation']`` (without the timings).
+
+    Old form (one release, DeprecationWarning): ``estimate_geometry(img0, img1, camera=None, features="sift", ...,
+    roi0, roi1, mask0, mask1, ...)`` returns (Geometry, report dict).
+    """
+    if not isinstance(opts, EstimationOptions):
+        return _estimate_geometry_old(img0, img1, opts, old_keywords, correspondences=correspondences, route=route,
+                                      route_options=route_options, timings=timings)
+    if old_keywords:
+        raise TypeError(f"estimate_geometry() got unexpected keyword(s) {sorted(old_keywords)} with an EstimationOptions")
+    e, rep = _estimate(img0, img1, opts, correspondences, route, route_options, timings)
+    return _geometry(e, rep), rep
+
+
+def _estimate(img0, img1, opts: EstimationOptions, correspondences=None, route=None, route_options=None,
+              timings=None):
+    """Every stage, in order, on one :class:`_Estimate` -> (the estimate, its report)."""
+    import cv2
 
     # Every RANSAC is seeded where it runs; this also pins anything OpenCV draws elsewhere (same input ->
     # same bytes, in-process and across runs).
     cv2.setRNGSeed(0)
     tm = timings if timings is not None else {}
     img0, img1 = _gray_pair(img0, img1)
-    size = (img0.shape[1], img0.shape[0])
-    n_points = parse_points(points)
-    pp = _principal_point(principal_point)
-    motion_mode = check_motion_mode(motion)
-    thr = RANSAC_PX if ransac_px is None else float(ransac_px)
-    far_given = infinity_roi is not None or infinity_mask is not None
-    if probe is not None or route == "probe":
-        if route not in ("essential", "probe") or far_given:
-            raise UsageError("a probe image selects the probe route: give no other route and no far region")
-        route = "probe"
-        if probe is not None:
-            probe = _gray_like(probe, img0)
-    elif far_given:
-        if route not in ("essential", "infinity"):
-            raise UsageError("a far region (infinity_roi / infinity_mask) selects the infinity route: give no other route")
-        if motion_mode == "moving":
-            raise UsageError("--motion moving does not apply with points at infinity", hint="use auto or all")
-        _check_far_region(size, infinity_roi, infinity_mask)  # a bad region fails before the matching
-        route = "infinity"
-    elif route == "infinity":
-        raise UsageError("the infinity route needs a far region", hint="give --infinity-roi X,Y,W,H or --infinity-mask MASK.png")
-    needs_K = route_needs_K(route)
-
-    t0 = time.perf_counter()
-    # 1 correspondences (raw pixels); with a probe: tracks in three views, p2r their probe pixels
-    p2r = None
-    if correspondences is not None:
-        corr = correspondences
-        if route == "probe":
-            p2r = np.asarray((route_options or {}).get("p2_px"), np.float64).reshape(-1, 2)
-    elif route == "probe":
-        corr, p2r = find_tracks(img0, img1, probe, features, matches, roi0, roi1, mask0, mask1, timings=tm)
-    else:
-        corr = find_correspondences(img0, img1, features, matches, roi0, roi1, mask0, mask1, timings=tm)
-    far = far_flags(corr.p0_px, size, infinity_roi, infinity_mask) if route == "infinity" else None
+    thr = opts.ransac_px if opts.ransac_px is not None else _default_ransac_px()
+    e = _Estimate(opts, resolve_route(opts, img0, route, route_options), (img0.shape[1], img0.shape[0]), thr, tm)
+    _stage_correspondences(e, img0, img1, correspondences)   # 1
     t1 = time.perf_counter()
-    natural = corr.kind in ("sift", "orb")
-    # 2a calibration known beforehand; ideal pixels
-    prior, warns = prior_camera(camera, focal, pp, size)
-    warnings = list(corr.stats.get("warnings", [])) + list(warns)
-    if matches is not None and route != "probe" and getattr(matches, "p2_px", None) is not None:
-        warnings.append("the matches file's u2,v2 columns (probe points) are not used: give --probe PROBE (or "
-                        "--probe-index I for a bag) for the probe route")
-    undist = prior.undistort_px if prior is not None else (lambda q: np.asarray(q, np.float64).copy())
-    p0u, p1u = undist(corr.p0_px), undist(corr.p1_px)
-    p2u = undist(p2r) if p2r is not None else None
-    imaged = np.isfinite(p0u).all(1) & np.isfinite(p1u).all(1)  # NaN: beyond the fold of the lens model
-    if p2u is not None:
-        imaged &= np.isfinite(p2u).all(1)
-    if not imaged.all():
-        corr, p0u, p1u = corr.subset(imaged), p0u[imaged], p1u[imaged]
-        p2u = None if p2u is None else p2u[imaged]
-        far = None if far is None else far[imaged]
-        warnings.append(f"{int((~imaged).sum())} match(es) where the lens distortion model folds over (imaged by no ray) were dropped")
-    # 3 motion segmentation: which matches move together.  Points at infinity: the camera moves in a static world
-    # (the far structure is part of it), so every match follows one motion (the route's RANSAC drops the others).
-    K_hint = prior.K if prior is not None else coarse_camera(size, None, pp).K
-    seg = segment_motions(p0u, p1u, size, K_hint, "all" if route == "infinity" else motion_mode, ransac_px=thr,
-                          segment=natural or (motion_mode == "moving" and not corr.exact))
-    c = seg.chosen
-    static = seg.decision == "static"
-    # 2b calibration: self-calibration, or a check of the given focal, on the chosen matches.  A K-free route
-    # needs none: a given K is only used to undistort (above) and for the camera path; without one, no K.
-    if needs_K:
-        cal = calibrate(p0u[c], p1u[c], prior, size, pp, check_focal=not corr.exact and not static, self_calibrate=not static)
-    elif prior is not None:
-        cal = Calibration(prior, "calibrated", True, f"not attempted: the {route} route finds G without K")
-    else:
-        cal = Calibration(coarse_camera(size, None, pp, source="none"), "coarse-guess", False,
-                          f"not attempted: the {route} route finds G without K")
-    cam = cal.camera
-    K_known = needs_K or prior is not None
-    warnings += list(cal.warnings)
-    # 4 two-view model
-    opts = dict(route_options or {})
-    if p2u is not None:
-        opts["p2_px"] = p2u[c]
-    if far is not None:
-        opts["far_mask"] = far[c]
-    if not needs_K:
-        opts.setdefault("image_size", size)
-    model = two_view_model(p0u[c], p1u[c], cal, route, homography_solution=homography_solution, ransac_px=thr,
-                           exact=corr.exact, static=static, **opts)
-    if cal.method == "self-calibrated" and model.model == "homography":
-        # a plane's homography does not determine the focal: pycolmap's shared-focal solver does not always flag
-        # the plane (few matches), and its focal then bends G (ViSP chessboard, SIFT: 257 px for 608, 8.7 deg off)
-        cal = coarse_guess(size, pp, f"the scene is planar (the homography model was chosen): the self-calibrated "
-                                     f"focal {cal.camera.fx:.0f} px is not determined by a plane")
-        cam = cal.camera
-        warnings += list(cal.warnings)
-        model = two_view_model(p0u[c], p1u[c], cal, route, homography_solution=homography_solution, ransac_px=thr,
-                               exact=corr.exact, static=static, **opts)
-
-    # 5 verification (refit: the same route on a subset, for the rotation's stability; the K-free routes have no
-    # R to compare, their own checks stand for it: the probe's G uncertainty, the far homography's evidence)
-    def refit(q0, q1):
-        return two_view_model(q0, q1, cal, route, homography_solution=homography_solution, ransac_px=thr,
-                              exact=corr.exact, **opts)
-
-    ver = verify(model, p0u[c], p1u[c], size, kind=corr.kind, exact=corr.exact, ransac_px=thr, matches_total=corr.n,
-                 refit=refit if needs_K else None)
-    # 5b focal sensitivity: with a coarse guess, does the answer depend on the focal the views do not determine?
-    fsens = None
-    if needs_K and cal.method == "coarse-guess" and not static:
-        from .estimation.calibration import focal_sensitivity
-
-        fsens = focal_sensitivity(model, p0u[c], p1u[c], cam.K, size, max(thr, 3.0) if corr.exact else thr)
-        if fsens.verdict == "dependent":
-            raise EstimationError(fsens.message(), hint="give --camera FILE or --focal PX, or a calibration-free route "
-                                                        "(--probe PROBE; --infinity-roi X,Y,W,H)")
-    # FOV: the undistorted sensor (lens distortion), else the image
-    fov = None
-    if cam.has_distortion:
-        r = cam.undistorted_fov()
-        if r is not None:
-            fov = FOV(*r)
-            inside = fov.contains(p0u[c][model.inliers], tol=0.0) & fov.contains(p1u[c][model.inliers], tol=0.0)
-            if not inside.all():
-                warnings.append(f"{int((~inside).sum())} inlier(s) outside the undistorted field of view were not used")
-    # 6 selection
-    sel = select(model, ver, p0u[c], p1u[c], n_points, size, fov, score=None if corr.score is None else corr.score[c],
-                 ratio_threshold=RATIO if natural else None)
-    pick = model.inliers[sel.index]          # into the chosen matches
-    kept = c[pick]                           # into the correspondences
-    P0, P1 = p0u[kept], p1u[kept]
-    Z0, Z1 = model.Z0_rel[sel.index], model.Z1_rel[sel.index]
-    res = model.residual_px[sel.index]
+    _stage_ideal_pixels(e)                                    # 2a
+    _stage_motion(e)                                          # 3
+    _stage_calibration(e)                                     # 2b
+    _stage_two_view(e)                                        # 4
+    _stage_verification(e)                                    # 5
+    _stage_selection(e)                                       # 6
     t2 = time.perf_counter()
-
-    if not needs_K and prior is not None:
-        # the given K is not used for G: G checks it (K^-1 G K must be a rotation), for the camera path's sake
-        from .estimation.calibration import check_focal_against_G
-
-        chk, w = check_focal_against_G(model.G_0_from_1, prior, size, model.theta_deg, model.checks.get("G_rel_std"))
-        cal = dataclasses.replace(cal, focal_check=chk)
-        warnings += list(w)
-    rep = assemble_report(str(features), corr, cal, seg, model, ver, P0, P1, res, size, thr, warnings)
-    if fsens is not None:
-        rep.focal_sensitivity = fsens.as_dict()
-    if route == "probe":
-        rep.probe = _route_record(model.checks, corr.stats, ("keypoints_probe", "matches_initial_goal", "matches_initial_probe",
-                                                             "tracks"))
-    elif route == "infinity":
-        rep.infinity = _route_record(model.checks, {
-            "region": ("roi " + ",".join(f"{v:g}" for v in infinity_roi)) if infinity_roi is not None else "mask",
-            "far_planned": 0,
-            "note": "the far matches fix G (their homography) and are not planned: they have no finite depth"}, None)
-    if not K_known:
-        rep.focal_px, rep.focal_source, rep.principal_point = None, "none", None
-
-    # ---------------------------------------------------------------- geometry (and the report in its meta)
-    rep.pixels = "undistorted" if cam.has_distortion else "raw"
-    rep.output_pixels = "undistorted" if (cam.has_distortion and undistorted_output) else "raw"
+    rep = _stage_report(e)
     tm["estimate"] = tm.get("estimate", 0.0) + (t2 - t1)
     rep.timings_s = dict(tm)
-    report = rep.to_dict()
-    # The file keeps everything but the timings: same inputs -> same bytes (Makefiles compare outputs).
-    file_report = {k: v for k, v in report.items() if k != "timings_s"}
-    zeta = "depths Z0, Z1 and g share one unknown scale zeta, fixed so that the median Z0 of the inliers is 1"
-    if model.depths == "unobservable":
-        zeta = "g = 0 (no observable translation): the depths are unobservable (Z1 = 1) and the image paths do not depend on them"
-    meta = {
-        "pixels": rep.pixels,
-        "output_pixels": rep.output_pixels,
-        "camera": cam.as_dict() if K_known else None,
-        "zeta_note": zeta,
-        "estimation": file_report,
-    }
-    geom = Geometry(p0_px=P0, p1_px=P1, Z0_rel=Z0, Z1_rel=Z1, G_0_from_1=model.G_0_from_1, g_0_from_1=model.g_0_from_1,
-                    image_size=size, fov=fov, ids=tuple(corr.ids[i] for i in kept), K=cam.K if K_known else None, meta=meta)
-    return geom, report
+    return e, rep
+
+
+def _default_ransac_px() -> float:
+    from .estimation.registry import RANSAC_PX
+
+    return RANSAC_PX
+
+
+def geometry_from_inputs(inputs: Sequence[str], opts: "EstimationOptions | None" = None,
+                         frames: "FrameSelection | None" = None, **old_options: Any):
+    """Two image files, or one bag, and the option bundles -> (Geometry, EstimationReport).
+
+    Reads the images (or the bag's frames, picked by ``frames``) and every file an option names (calibration,
+    matches, masks, probe, far mask), then :func:`estimate_geometry`.  ``opts.max_pixels`` (``--max-pixels``;
+    None = 100 megapixels): images and bag messages above it are refused from their header, before decoding.
+    One input that is not a bag, or options that contradict each other or the input kind, are usage errors;
+    ``opts.strict`` refuses an estimate with a warning (exit 5).  The report records the inputs, the files the
+    routes read and, for a bag, its topic and frame times (``EstimationReport.bag``).
+
+    Old form (one release, DeprecationWarning): ``geometry_from_inputs(inputs, **options)`` with the CLI's option
+    names returns (Geometry, report dict).
+    """
+    if not isinstance(opts, EstimationOptions):
+        if opts is not None or frames is not None:
+            raise TypeError("geometry_from_inputs(inputs, opts, frames): opts must be an EstimationOptions")
+        _deprecated("geometry_from_inputs(inputs, **options)", "geometry_from_inputs(inputs, EstimationOptions(...), "
+                    "FrameSelection(...))")
+        geom, rep = geometry_from_inputs(inputs, *options_from_kwargs(old_options))
+        return geom, rep.to_dict()
+    if old_options:
+        raise TypeError(f"geometry_from_inputs() got unexpected keyword(s) {sorted(old_options)} with an EstimationOptions")
+    frames = frames if frames is not None else FrameSelection()
+    inputs = [str(i) for i in inputs]
+    if len(inputs) not in (1, 2):
+        raise UsageError(f"{len(inputs)} inputs given", hint="give INITIAL GOAL image files, or one bag")
+    check_usage(opts, frames, bag=len(inputs) == 1)
+    tm: dict[str, float] = {}
+    t0 = time.perf_counter()
+    img0, img1, pair, in_memory = _read_inputs(inputs, opts, frames)
+    tm["load"] = time.perf_counter() - t0
+    e, rep = _estimate(img0, img1, in_memory, timings=tm)
+    _record_inputs(rep, inputs, opts, pair)
+    geom = _geometry(e, rep)
+    if opts.strict:
+        # where K did not come from is no doubt about the estimate: the focal's own warnings say that
+        doubts = [w for w in rep.warnings if not w.endswith("no calibration from the bag")]
+        if doubts:
+            refuse_warned(doubts)
+    return geom, rep
+
+
+def _is_path(v) -> bool:
+    return isinstance(v, (str, bytes)) or hasattr(v, "__fspath__")
+
+
+def _read_inputs(inputs: list[str], opts: EstimationOptions, frames: FrameSelection):
+    """The images (two files, or the frames of one bag) and the files the options name, read in this order ->
+    (img0, img1, the bag's ImagePair or None, ``opts`` with every file replaced by what it holds)."""
+    mp = opts.max_pixels
+    pair, camera, probe = None, None, opts.probe
+    if len(inputs) == 2:
+        from .io.images import read_gray
+
+        img0 = read_gray(inputs[0], "initial image", mp)
+        img1 = read_gray(inputs[1], "goal image", mp)
+        if probe is not None and _is_path(probe):
+            probe = read_gray(probe, "probe image", mp)
+    else:
+        from .io import bags
+
+        if not bags.is_bag(inputs[0]) and not os.path.isdir(inputs[0]):
+            raise UsageError(f"one input given and it is not a bag: {inputs[0]}",
+                             hint="give two images (INITIAL GOAL) or one bag (.bag, .db3, .mcap or a ROS2 bag folder)")
+        pair = bags.read_image_pair(inputs[0], max_pixels=mp, **frames.bag_kwargs())
+        img0, img1, camera = pair.image0, pair.image1, getattr(pair, "camera", None)
+        if getattr(pair, "probe", None) is not None:
+            probe = pair.probe.image
+    if opts.camera is not None:
+        camera = _load_camera(opts.camera)
+    matches = opts.matches
+    if matches is not None and _is_path(matches):
+        from .io.matches_file import load_matches
+
+        matches = load_matches(matches)
+    masks = opts.mask
+    if any(m is not None for m in masks):
+        from .io.images import read_mask
+
+        masks = tuple(read_mask(m, mp) if isinstance(m, str) else m for m in masks)
+    far_mask = opts.infinity_mask
+    if far_mask is not None and _is_path(far_mask):
+        from .io.images import read_gray
+
+        far_mask = read_gray(far_mask, "infinity mask", mp)
+    return img0, img1, pair, opts.replace(camera=camera, matches=matches, mask=masks, probe=probe,
+                                          infinity_mask=far_mask)
+
+
+def _load_camera(camera):
+    if not _is_path(camera):
+        return camera  # a CameraModel already
+    from .io.camera_file import load_camera
+
+    return load_camera(camera)
+
+
+def _record_inputs(rep, inputs: list[str], opts: EstimationOptions, pair) -> None:
+    """The report's record of the inputs: their paths, the files the routes read, a bag's topic and frame times
+    (and its reader's warnings)."""
+    from .estimation.report import BagFrames
+
+    rep.inputs = inputs
+    if isinstance(opts.probe, str):
+        rep.probe_image = opts.probe
+    if isinstance(opts.infinity_mask, str):
+        rep.infinity_mask_file = opts.infinity_mask
+    if pair is None:
+        return
+    probe = getattr(pair, "probe", None)
+    rep.bag = BagFrames(getattr(pair, "topic", None), tuple(getattr(pair, "stamps_ns", ()) or ()),
+                        None if probe is None else int(probe.index), None if probe is None else int(probe.stamp_ns))
+    for w in getattr(pair, "warnings", None) or ():
+        if w not in rep.warnings:
+            rep.warnings.append(w)
+
+
+#: the keywords of the old ``estimate_geometry`` that are estimation options (-> EstimationOptions fields)
+_OLD_ESTIMATE_KEYWORDS = ("features", "matches", "points", "focal", "principal_point", "homography_solution",
+                          "undistorted_output", "ransac_px", "motion", "probe", "infinity_roi", "infinity_mask")
+
+
+def _estimate_geometry_old(img0, img1, camera, keywords: dict, **extra):
+    """``estimate_geometry(img0, img1, camera=None, features=..., roi0=..., ...)`` (one release): the old keywords
+    mapped onto EstimationOptions; returns (Geometry, report dict) as before."""
+    _deprecated("estimate_geometry(img0, img1, **keywords)", "estimate_geometry(img0, img1, EstimationOptions(...))")
+    kw = dict(keywords)
+    camera = kw.pop("camera", camera)
+    roi = (kw.pop("roi0", None), kw.pop("roi1", None))
+    mask = (kw.pop("mask0", None), kw.pop("mask1", None))
+    unknown = sorted(k for k in kw if k not in _OLD_ESTIMATE_KEYWORDS)
+    if unknown:
+        raise TypeError(f"estimate_geometry() got unexpected keyword(s) {unknown}")
+    opts = EstimationOptions(camera=camera, roi=roi, mask=mask, **kw)
+    geom, rep = estimate_geometry(img0, img1, opts, **extra)
+    return geom, rep.to_dict()
 
 
 def _gray_like(img, ref: np.ndarray) -> np.ndarray:
@@ -516,106 +678,6 @@ def plan_to_output_pixels(plan, geometry: Geometry):
             f"plan is not visible in raw pixels: it comes {-out.min_clearance_px:.2f} px too close to the border "
             "(the undistorted planning rectangle was enlarged past the sensor to contain the end points)",))
     return out
-
-
-def _bag_kwargs(options: dict) -> dict:
-    return {k: options[k] for k in BAG_OPTION_NAMES if options.get(k) is not None}
-
-
-def geometry_from_inputs(inputs: Sequence[str], **options: Any) -> tuple[Geometry, dict]:
-    """Two image files, or one bag, plus the CLI options -> (Geometry, report).
-
-    ``max_pixels`` (option ``--max-pixels``; None = 100 megapixels): images and bag messages above it
-    are refused from their header, before decoding.  One input that is not a bag is a usage error.
-    """
-    import os
-
-    from .errors import UsageError
-
-    max_pixels = options.pop("max_pixels", None)
-    opts = dict(ESTIMATION_OPTION_DEFAULTS)
-    unknown = [k for k, v in options.items() if k not in opts and k not in BAG_OPTION_NAMES and v is not None]
-    if unknown:
-        raise TypeError(f"geometry_from_inputs got unexpected option(s) {unknown}")
-    opts.update({k: v for k, v in options.items() if v is not None or k in BAG_OPTION_NAMES})
-    inputs = [str(i) for i in inputs]
-    if len(inputs) not in (1, 2):
-        raise UsageError(f"{len(inputs)} inputs given", hint="give INITIAL GOAL image files, or one bag")
-    check_route_options(len(inputs) == 1, opts)
-    tm: dict[str, float] = {}
-    t0 = time.perf_counter()
-    camera = None
-    probe_img = None
-    if len(inputs) == 2:
-        from .io.images import read_gray
-
-        img0 = read_gray(inputs[0], "initial image", max_pixels)
-        img1 = read_gray(inputs[1], "goal image", max_pixels)
-        if opts["probe"] is not None:
-            probe = opts["probe"]
-            probe_img = read_gray(probe, "probe image", max_pixels) if isinstance(probe, str) or hasattr(probe, "__fspath__") else probe
-    else:
-        from .io import bags
-
-        if not bags.is_bag(inputs[0]) and not os.path.isdir(inputs[0]):
-            raise UsageError(f"one input given and it is not a bag: {inputs[0]}",
-                             hint="give two images (INITIAL GOAL) or one bag (.bag, .db3, .mcap or a ROS2 bag folder)")
-        pair = bags.read_image_pair(inputs[0], max_pixels=max_pixels, **_bag_kwargs(opts))
-        img0, img1, camera = pair.image0, pair.image1, getattr(pair, "camera", None)
-        if getattr(pair, "probe", None) is not None:
-            probe_img = pair.probe.image
-    if opts["camera"] is not None:
-        if isinstance(opts["camera"], (str, bytes)) or hasattr(opts["camera"], "__fspath__"):
-            from .io.camera_file import load_camera
-
-            camera = load_camera(opts["camera"])
-        else:
-            camera = opts["camera"]
-    matches = opts["matches"]
-    if matches is not None and (isinstance(matches, str) or hasattr(matches, "__fspath__")):
-        from .io.matches_file import load_matches
-
-        matches = load_matches(matches)
-    roi0, roi1 = (parse_roi(r) for r in _per_image(opts["roi"]))
-    m0, m1 = _per_image(opts["mask"])
-    if m0 is not None or m1 is not None:
-        from .io.images import read_mask
-
-        m0 = read_mask(m0, max_pixels) if isinstance(m0, str) else m0
-        m1 = read_mask(m1, max_pixels) if isinstance(m1, str) else m1
-    inf_roi = parse_infinity_roi(opts["infinity_roi"])
-    inf_mask = opts["infinity_mask"]
-    if isinstance(inf_mask, str) or hasattr(inf_mask, "__fspath__"):
-        from .io.images import read_gray
-
-        inf_mask = read_gray(inf_mask, "infinity mask", max_pixels)
-    tm["load"] = time.perf_counter() - t0
-    geom, report = estimate_geometry(
-        img0, img1, camera=camera, features=opts["features"], matches=matches, roi0=roi0, roi1=roi1, mask0=m0, mask1=m1,
-        points=opts["points"], focal=opts["focal"], principal_point=opts["principal_point"],
-        homography_solution=opts["homography_solution"], undistorted_output=bool(opts["undistorted_output"]),
-        ransac_px=opts["ransac_px"], motion=opts["motion"], timings=tm, probe=probe_img, infinity_roi=inf_roi,
-        infinity_mask=inf_mask)
-    report["inputs"] = inputs
-    geom.meta["estimation"]["inputs"] = inputs
-    for key, path in (("probe", opts["probe"]), ("infinity", opts["infinity_mask"])):
-        if isinstance(path, str) and key in report:  # the file the route read, beside its numbers
-            report[key] = geom.meta["estimation"][key] = {("image" if key == "probe" else "mask"): path, **report[key]}
-    if len(inputs) == 1:
-        extra = {"topic": getattr(pair, "topic", None), "stamps_ns": [int(s) for s in getattr(pair, "stamps_ns", ()) or ()]}
-        if getattr(pair, "probe", None) is not None:
-            extra.update(probe_index=int(pair.probe.index), probe_stamp_ns=int(pair.probe.stamp_ns))
-        report["bag"] = extra
-        geom.meta["estimation"]["bag"] = extra
-        for w in getattr(pair, "warnings", None) or ():
-            if w not in report["warnings"]:
-                report["warnings"].append(w)
-    if opts["strict"]:
-        # where K did not come from is no doubt about the estimate: the focal's own warnings say that
-        doubts = [w for w in report["warnings"] if not w.endswith("no calibration from the bag")]
-        if doubts:
-            refuse_warned(doubts)
-    return geom, report
 
 
 def refuse_warned(warnings: Sequence[str]) -> None:

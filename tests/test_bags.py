@@ -593,7 +593,7 @@ def test_bag_options_decorator():
     r = CliRunner().invoke(cmd, ["--topic", "/c", "--initial-index", "-2", "--goal-time", "1.5", "--frames", "2:-1",
                                  "--probe-index", "1", "--probe-time", "0.25"])
     assert "('goal_time', 1.5)" in r.output and "('initial_index', -2)" in r.output and "('topic', '/c')" in r.output
-    assert "('frames', '2:-1')" in r.output and "('probe_index', 1)" in r.output and "('probe_time', 0.25)" in r.output
+    assert "('frames', (2, -1))" in r.output and "('probe_index', 1)" in r.output and "('probe_time', 0.25)" in r.output
 
 
 def test_plan_and_estimate_commands_take_a_bag(tmp_path):

@@ -262,20 +262,6 @@ def test_read_gray_colour_and_16bit(tmp_path):
         read_gray(tmp_path)
 
 
-def test_every_cli_option_is_accepted_by_geometry_from_inputs():
-    import click
-
-    from ibvsplan.cli._bag_options import bag_options
-    from ibvsplan.cli._estimation_options import estimation_options
-    from ibvsplan.pipeline import BAG_OPTION_NAMES, ESTIMATION_OPTION_DEFAULTS
-
-    cmd = click.command()(estimation_options(bag_options(lambda **kw: None)))
-    names = {p.name for p in cmd.params}
-    assert names <= set(ESTIMATION_OPTION_DEFAULTS) | set(BAG_OPTION_NAMES), names
-    defaults = {p.name: p.default for p in cmd.params if p.name in ESTIMATION_OPTION_DEFAULTS}
-    assert str(defaults["points"]) == str(ESTIMATION_OPTION_DEFAULTS["points"])
-
-
 def test_mask_per_image(tmp_path, paper_pair):
     import cv2
 

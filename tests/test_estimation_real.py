@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from ibvsplan.errors import EstimationError
+from ibvsplan.options import EstimationOptions
 from ibvsplan.pipeline import estimate_geometry
 
 pytestmark = pytest.mark.shared_data
@@ -53,9 +54,9 @@ def test_franka_chessboard_rotation(shared_data):
         A = np.array(frames[f"franka_image-{a}.png"]["cMo_pnp"])
         B = np.array(frames[f"franka_image-{b}.png"]["cMo_pnp"])
         Rg = (A @ np.linalg.inv(B))[:3, :3]
-        geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"),
-                                      camera=cam, features="chessboard:9x6", points="all")
-        assert rep["model"] == "homography" and geom.m == 54
+        opts = EstimationOptions(camera=cam, features="chessboard:9x6", points="all")
+        geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"), opts)
+        assert rep.model == "homography" and geom.m == 54
         errs.append(rot_err_deg(R_est(geom), Rg))
     assert max(errs) < CHESSBOARD_ROT_TOL_DEG, errs
 
@@ -70,9 +71,9 @@ def test_franka_chessboard_large_roll_is_told_by_the_square_colours(shared_data)
     B = np.array(frames["franka_image-8.png"]["cMo_pnp"])
     Rg = (A @ np.linalg.inv(B))[:3, :3]
     i0, i1 = read_gray(d / "franka_image-3.png"), read_gray(d / "franka_image-8.png")
-    geom, rep = estimate_geometry(i0, i1, camera=cam, features="chessboard:9x6", points="all")
-    assert not any("orientation" in w for w in rep["warnings"])
-    assert rep["target"]["board_orientation_rule"] == "square-colours"
+    geom, rep = estimate_geometry(i0, i1, EstimationOptions(camera=cam, features="chessboard:9x6", points="all"))
+    assert not any("orientation" in w for w in rep.warnings)
+    assert rep.target["board_orientation_rule"] == "square-colours"
     assert rot_err_deg(R_est(geom), Rg) < CHESSBOARD_ROT_TOL_DEG
 
 
@@ -113,7 +114,7 @@ def test_visp_2022_chessboard_rotation(shared_data):
         B = np.array(frames[f"image-{b}.png"]["cMo_pnp"])
         Rg = (A @ np.linalg.inv(B))[:3, :3]
         geom, rep = estimate_geometry(read_gray(d / f"image-{a}.png"), read_gray(d / f"image-{b}.png"),
-                                      camera=cam, features="chessboard:9x6", points="all")
+                                      EstimationOptions(camera=cam, features="chessboard:9x6", points="all"))
         errs.append(rot_err_deg(R_est(geom), Rg))
     assert max(errs) < CHESSBOARD_2022_ROT_TOL_DEG, errs
 
@@ -130,18 +131,18 @@ def test_graffiti_matches_agree_with_ground_truth_homography(shared_data):
     # without a focal the wall's rotation depends on it (18.7 deg over lenses of 30-110 deg): refused (before: planned
     # with the coarse guess, warned); the matches themselves do not depend on K, so a nominal focal checks them
     with pytest.raises(EstimationError) as ei:
-        estimate_geometry(i0, i1, points="all")
+        estimate_geometry(i0, i1, EstimationOptions(points="all"))
     assert "focal is not observable" in ei.value.what
-    geom, rep = estimate_geometry(i0, i1, points="all", focal=800.0)
+    geom, rep = estimate_geometry(i0, i1, EstimationOptions(points="all", focal=800.0))
     q = np.c_[geom.p0_px, np.ones(geom.m)] @ Hgt.T
     err = np.linalg.norm(q[:, :2] / q[:, 2:] - geom.p1_px, axis=1)
-    assert rep["inliers"] > 200
+    assert rep.inliers > 200
     # a planar wall: with unbiased SIFT keypoints the homography explains more matches than the essential
     # matrix (258 vs 234; with the old +0.25 px bias 208 vs 470, and the reconstruction had to tell)
-    assert rep["model"] == "homography"
+    assert rep.model == "homography"
     assert np.median(err) < GRAF_MATCH_TOL_PX
     assert np.percentile(err, 90) < GRAF_MATCH_P90_TOL_PX
-    assert rep["focal_source"] == "option:--focal"
+    assert rep.focal_source == "option:--focal"
 
 
 def test_duckietown_apriltag_rotation(shared_data):
@@ -157,9 +158,10 @@ def test_duckietown_apriltag_rotation(shared_data):
     cam = CameraModel(np.array(info["K"], float).reshape(3, 3), None, (info["width"], info["height"]), "test_info.yaml")
     img0 = read_gray(d / "test_image_rotation_0.png")
     for rz in (-60, -40, -20, 20, 40, 60):
-        geom, rep = estimate_geometry(img0, read_gray(d / f"test_image_rotation_{rz}.png"), camera=cam, features="apriltag:36h11")
+        geom, rep = estimate_geometry(img0, read_gray(d / f"test_image_rotation_{rz}.png"),
+                                      EstimationOptions(camera=cam, features="apriltag:36h11"))
         assert geom.m == 4 and geom.ids[0].startswith("m")
-        assert abs(rep["theta_deg"] - abs(rz)) < APRILTAG_NOMINAL_TOL_DEG, (rz, rep["theta_deg"])
+        assert abs(rep.theta_deg - abs(rz)) < APRILTAG_NOMINAL_TOL_DEG, (rz, rep.theta_deg)
 
 
 def test_franka_eye_to_hand_apriltag(shared_data):
@@ -171,8 +173,8 @@ def test_franka_eye_to_hand_apriltag(shared_data):
         A = np.array(frames[f"franka_image-{a}.png"]["cMo_pnp_ippe"])
         B = np.array(frames[f"franka_image-{b}.png"]["cMo_pnp_ippe"])
         Rg = (A @ np.linalg.inv(B))[:3, :3]
-        geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"),
-                                      camera=cam, features="apriltag:36h11")
+        opts = EstimationOptions(camera=cam, features="apriltag:36h11")
+        geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"), opts)
         errs.append(rot_err_deg(R_est(geom), Rg))
     assert np.median(errs) < APRILTAG_E2H_MEDIAN_TOL_DEG, errs
 
@@ -192,20 +194,23 @@ def test_rbt_sequence_sift_calibrated(shared_data):
         pytest.skip("frame 96 absent")
     Ma, Mb = np.array(grid[a], float).reshape(4, 4), np.array(grid[b], float).reshape(4, 4)
     Rg = (Ma @ np.linalg.inv(Mb))[:3, :3]
-    geom, rep = estimate_geometry(read_gray(d / f"color_image_{a:04d}.png"), read_gray(d / f"color_image_{b:04d}.png"), camera=cam)
+    geom, rep = estimate_geometry(read_gray(d / f"color_image_{a:04d}.png"),
+                                  read_gray(d / f"color_image_{b:04d}.png"), EstimationOptions(camera=cam))
     assert rot_err_deg(R_est(geom), Rg) < 1.5
 
 
 def test_bag_input_uses_camera_info(shared_data, tmp_path):
+    from ibvsplan.options import EstimationOptions, FrameSelection
     from ibvsplan.pipeline import geometry_from_inputs
 
     bag = shared_data / "generated_bags" / "franka_eye_in_hand.bag"
     if not bag.exists():
         pytest.skip("generated bag absent")
-    geom, rep = geometry_from_inputs([str(bag)], features="chessboard:9x6", initial_index=0, goal_index=1,
-                                     topic=None, initial_time=None, goal_time=None)
-    assert rep["focal_source"].startswith("bag:") and rep["model"] == "homography"
-    assert len(rep["bag"]["stamps_ns"]) == 2
+    geom, rep = geometry_from_inputs([str(bag)], EstimationOptions(features="chessboard:9x6"),
+                                     FrameSelection(initial_index=0, goal_index=1, topic=None, initial_time=None,
+                                                    goal_time=None))
+    assert rep.focal_source.startswith("bag:") and rep.model == "homography"
+    assert len(rep.bag.stamps_ns) == 2
 
 
 # ------------------------------------------------------------------ issue 8: default SIFT on real recordings
@@ -236,14 +241,14 @@ def test_duckietown_sift_plans_the_tag_or_refuses_never_no_motion(shared_data):
         img1 = read_gray(d / f"test_image_rotation_{rz}.png")
         for c in (cam, None):
             try:
-                geom, rep = estimate_geometry(img0, img1, camera=c)
+                geom, rep = estimate_geometry(img0, img1, EstimationOptions(camera=c))
             except EstimationError as e:   # the motions, or the evidence, with the numbers and a hint
                 assert ("move" in e.what and "--roi" in (e.hint or "")) or "inliers of" in e.what, e.one_line()
                 continue
-            assert rep["theta_deg"] > 5.0, (rz, rep["theta_deg"])           # never R ~ I
-            assert rep["motion"]["decision"] == "moving"
+            assert rep.theta_deg > 5.0, (rz, rep.theta_deg)           # never R ~ I
+            assert rep.motion["decision"] == "moving"
             if c is not None:
-                assert abs(rep["theta_deg"] - abs(rz)) < DUCK_SIFT_TOL_DEG, (rz, rep["theta_deg"])
+                assert abs(rep.theta_deg - abs(rz)) < DUCK_SIFT_TOL_DEG, (rz, rep.theta_deg)
 
 
 def test_duckietown_static_pair_no_nan_no_numpy_warning(shared_data):
@@ -258,11 +263,12 @@ def test_duckietown_static_pair_no_nan_no_numpy_warning(shared_data):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
-            geom, rep = estimate_geometry(read_gray(d / "test_image_rotation_0.png"), read_gray(d / "test_image_rotation_-70.png"))
+            geom, rep = estimate_geometry(read_gray(d / "test_image_rotation_0.png"),
+                                          read_gray(d / "test_image_rotation_-70.png"), EstimationOptions())
         except EstimationError as e:
             assert e.exit_code == 5 and "do not move" in e.what
         else:
-            assert np.all(geom.g_0_from_1 == 0) and rep["depths"] == "unobservable"
+            assert np.all(geom.g_0_from_1 == 0) and rep.depths == "unobservable"
 
 
 E2H_SIFT_TOL_DEG = 6.0   # a planned pair vs robot kinematics (measured 1.1-4.7 on the 6 of 28 pairs that plan)
@@ -284,13 +290,14 @@ def test_franka_eye_to_hand_sift_plans_the_moving_arm_or_refuses(shared_data):
         B = np.array(frames[f"franka_image-{b}.png"]["rMe_robot"])
         Rg = (np.linalg.inv(bMc) @ A @ np.linalg.inv(B) @ bMc)[:3, :3]
         try:
-            geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"), camera=cam)
+            geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"),
+                                          read_gray(d / f"franka_image-{b}.png"), EstimationOptions(camera=cam))
         except EstimationError as e:
             assert "inliers of" in e.what and "rotation varies" in e.what, e.one_line()
             continue
         planned += 1
-        assert rep["motion"]["decision"] in ("all", "moving")
-        assert rot_err_deg(R_est(geom), Rg) < E2H_SIFT_TOL_DEG, (a, b, rep["evidence"])
+        assert rep.motion["decision"] in ("all", "moving")
+        assert rot_err_deg(R_est(geom), Rg) < E2H_SIFT_TOL_DEG, (a, b, rep.evidence)
     assert planned >= 1
 
 
@@ -311,11 +318,12 @@ def test_sift_on_a_chessboard_refuses_rather_than_plan_wrong(shared_data):
         Rg = (A @ np.linalg.inv(B))[:3, :3]
         for c in (None, cam):
             try:
-                geom, rep = estimate_geometry(read_gray(d / f"image-{a}.png"), read_gray(d / f"image-{b}.png"), camera=c)
+                geom, rep = estimate_geometry(read_gray(d / f"image-{a}.png"), read_gray(d / f"image-{b}.png"),
+                                              EstimationOptions(camera=c))
             except EstimationError:
                 refused += 1
                 continue
-            assert rot_err_deg(R_est(geom), Rg) < SIFT_ON_BOARD_TOL_DEG, (a, b, c is not None, rep["evidence"])
+            assert rot_err_deg(R_est(geom), Rg) < SIFT_ON_BOARD_TOL_DEG, (a, b, c is not None, rep.evidence)
     assert refused >= 7
 
 
@@ -328,7 +336,7 @@ def test_unrelated_real_images_are_refused(shared_data):
     if not (a.exists() and b.exists()):
         pytest.skip("fixtures absent")
     with pytest.raises(EstimationError) as ei:
-        estimate_geometry(read_gray(a), read_gray(b))
+        estimate_geometry(read_gray(a), read_gray(b), EstimationOptions())
     assert "inliers of" in ei.value.what
 
 
@@ -348,11 +356,11 @@ def test_visp_chessboard_without_camera_is_refused_with_the_focal_numbers(shared
     for a, b in [(1, 3), (2, 5), (4, 7)]:
         i0, i1 = read_gray(d / f"{prefix}{a}.png"), read_gray(d / f"{prefix}{b}.png")
         with pytest.raises(EstimationError) as ei:
-            estimate_geometry(i0, i1, features="chessboard:9x6")
+            estimate_geometry(i0, i1, EstimationOptions(features="chessboard:9x6"))
         assert ei.value.exit_code == 5 and "focal is not observable" in ei.value.what and "--camera" in ei.value.hint
         A, B = np.array(frames[f"{prefix}{a}.png"]["cMo_pnp"]), np.array(frames[f"{prefix}{b}.png"]["cMo_pnp"])
-        geom, rep = estimate_geometry(i0, i1, camera=cam, features="chessboard:9x6", points="all")
-        assert rep["method"] == "calibrated" and "focal_sensitivity" not in rep
+        geom, rep = estimate_geometry(i0, i1, EstimationOptions(camera=cam, features="chessboard:9x6", points="all"))
+        assert rep.method == "calibrated" and not rep.focal_sensitivity
         assert rot_err_deg(R_est(geom), (A @ np.linalg.inv(B))[:3, :3]) < CHESSBOARD_2022_ROT_TOL_DEG
 
 
@@ -376,6 +384,7 @@ def test_duckietown_apriltag_without_K_is_refused_and_plans_with_the_focal(share
 
     img0 = read_gray(a)
     for rz in (-60, -20, 30, 50):
-        geom, rep = estimate_geometry(img0, read_gray(d / f"test_image_rotation_{rz}.png"), features="apriltag:36h11",
-                                      focal=DUCK_FOCAL_PX, principal_point=DUCK_PP)
-        assert abs(rep["theta_deg"] - abs(rz)) < APRILTAG_NOMINAL_TOL_DEG, (rz, rep["theta_deg"])
+        geom, rep = estimate_geometry(img0, read_gray(d / f"test_image_rotation_{rz}.png"),
+                                      EstimationOptions(features="apriltag:36h11", focal=DUCK_FOCAL_PX,
+                                                        principal_point=DUCK_PP))
+        assert abs(rep.theta_deg - abs(rz)) < APRILTAG_NOMINAL_TOL_DEG, (rz, rep.theta_deg)

@@ -14,6 +14,7 @@ import pytest
 
 from ibvsplan.errors import EstimationError
 from ibvsplan.estimation.camera import CameraModel
+from ibvsplan.options import EstimationOptions
 from ibvsplan.pipeline import estimate_geometry
 from ibvsplan.synthetic_images import render_pair
 
@@ -99,24 +100,24 @@ def test_two_view_routes_are_pluggable():
                                     theta_deg=0.0, depths="unobservable", method="probe")
 
     try:
-        geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), features="sift", points=8,
+        geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p), features="sift", points=8),
                                       route="test-identity", route_options={"probe": "x"})
     finally:
         twoview.TWO_VIEW_ROUTES.pop("test-identity")
     assert calls["options"]["probe"] == "x"
-    assert rep["route"] == "test-identity" and rep["method"] == "probe" and rep["depths"] == "unobservable"
+    assert rep.route == "test-identity" and rep.method == "probe" and rep.depths == "unobservable"
     assert geom.m == 8
     with pytest.raises(EstimationError):
-        estimate_geometry(p.img0, p.img1, camera=gt_camera(p), route="nope")
+        estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p)), route="nope")
 
 
 def test_report_records_the_calibration_method():
     p = cached(("two_plane", "general"), lambda: render_pair("two_plane", "general"))
-    assert estimate_geometry(p.img0, p.img1, camera=gt_camera(p))[1]["method"] == "calibrated"
-    assert estimate_geometry(p.img0, p.img1)[1]["method"] == "self-calibrated"
+    assert estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p)))[1].method == "calibrated"
+    assert estimate_geometry(p.img0, p.img1, EstimationOptions())[1].method == "self-calibrated"
     q = cached(("two_plane", "forward"), lambda: render_pair("two_plane", "forward"))
-    rep = estimate_geometry(q.img0, q.img1)[1]
-    assert rep["method"] == "coarse-guess" and rep["focal_sensitivity"]["verdict"] == "independent"
+    rep = estimate_geometry(q.img0, q.img1, EstimationOptions())[1]
+    assert rep.method == "coarse-guess" and rep.focal_sensitivity["verdict"] == "independent"
 
 
 def test_duplicate_matches_count_once():
@@ -140,13 +141,13 @@ def test_item2_near_identical_views_plan_the_pure_rotation(translation_m):
     for cam in (None, gt_camera(p)):
         with warnings.catch_warnings():
             warnings.simplefilter("error")          # any RuntimeWarning fails the test
-            geom, rep = estimate_geometry(p.img0, p.img1, camera=cam)
+            geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=cam))
         assert np.all(geom.g_0_from_1 == 0)
-        assert sum("identical" in w or "unobservable" in w for w in rep["warnings"]) == 1, rep["warnings"]
+        assert sum("identical" in w or "unobservable" in w for w in rep.warnings) == 1, rep.warnings
         assert np.all(np.isfinite(geom.Z0_rel)) and np.all(geom.Z1_rel == geom.Z1_rel[0])
         assert rot_err_deg(R_est(geom), np.eye(3)) < 0.05
-        assert rep["depths"] == "unobservable" and rep["model"] == "rotation"
-        assert rep["motion"]["decision"] == "static"
+        assert rep.depths == "unobservable" and rep.model == "rotation"
+        assert rep.motion["decision"] == "static"
 
 
 def test_item2_unobservable_translation_after_the_fit():
@@ -164,10 +165,11 @@ def test_item2_unobservable_translation_after_the_fit():
     img = np.zeros((480, 640), np.uint8)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        geom, rep = estimate_geometry(img, img, camera=CameraModel(K, None, (640, 480), "t"),
-                                      matches=(p0 + 0.05 * rng.normal(size=p0.shape), p1), points="all")
+        opts = EstimationOptions(camera=CameraModel(K, None, (640, 480), "t"),
+                                 matches=(p0 + 0.05 * rng.normal(size=p0.shape), p1), points="all")
+        geom, rep = estimate_geometry(img, img, opts)
     assert np.all(geom.g_0_from_1 == 0)
-    assert rep["depths"] == "unobservable"
+    assert rep.depths == "unobservable"
 
 
 # ---------------------------------------------------------------------------------------------- item 4
@@ -180,39 +182,41 @@ def test_item4_moving_object_before_a_static_background(calibrated):
     cam = gt_camera(p) if calibrated else None
     if not calibrated:
         with pytest.raises(EstimationError) as ei:
-            estimate_geometry(p.img0, p.img1, points="all")
+            estimate_geometry(p.img0, p.img1, EstimationOptions(points="all"))
         assert "focal is not observable" in ei.value.what and "--focal" in ei.value.hint
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=cam, focal=None if calibrated else float(p.K[0, 0]), points="all")
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(camera=cam, focal=None if calibrated else float(p.K[0, 0]),
+                                                    points="all"))
     tol = ROT_TOL_DEG_MOVING_CALIBRATED if calibrated else ROT_TOL_DEG_MOVING_COARSE
     assert rot_err_deg(R_est(geom), p.R_0_from_1) < tol
-    assert rep["motion"]["decision"] == "moving"
-    assert sum(w.startswith("motion:") for w in rep["warnings"]) == 1
+    assert rep.motion["decision"] == "moving"
+    assert sum(w.startswith("motion:") for w in rep.warnings) == 1
     x, y, w, h = p.regions[0]
     inside = (geom.p0_px[:, 0] >= x - 2) & (geom.p0_px[:, 0] <= x + w + 2) & (geom.p0_px[:, 1] >= y - 2) & (geom.p0_px[:, 1] <= y + h + 2)
     assert inside.all()                                      # only the object's points are planned for
-    sets = {s["label"]: s for s in rep["motion"]["sets"]}
+    sets = {s["label"]: s for s in rep.motion["sets"]}
     assert sets["static"]["matches"] > sets["moving-1"]["matches"]   # the background dominates the matches
 
 
 def test_item4_motion_modes():
     p = moving_pair("one")
     cam = gt_camera(p)
-    g_all, r_all = estimate_geometry(p.img0, p.img1, camera=cam, motion="all")
-    assert r_all["motion"] == {"mode": "all", "decision": "all", "matches_used": r_all["matches"], "sets": []}
+    g_all, r_all = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=cam, motion="all"))
+    assert r_all.motion == {"mode": "all", "decision": "all", "matches_used": r_all.matches, "sets": []}
     assert rot_err_deg(R_est(g_all), np.eye(3)) < 1.0        # one motion for everything: the static background
-    g_mov, r_mov = estimate_geometry(p.img0, p.img1, camera=cam, motion="moving")
-    assert r_mov["motion"]["decision"] == "moving"
+    g_mov, r_mov = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=cam, motion="moving"))
+    assert r_mov.motion["decision"] == "moving"
     assert rot_err_deg(R_est(g_mov), p.R_0_from_1) < ROT_TOL_DEG_MOVING_CALIBRATED
     from ibvsplan.errors import InputError
 
     with pytest.raises(InputError):
-        estimate_geometry(p.img0, p.img1, camera=cam, motion="sometimes")
+        estimate_geometry(p.img0, p.img1, EstimationOptions(camera=cam, motion="sometimes"))
 
 
 def test_item4_competing_moving_objects_are_refused_with_a_listing():
     p = moving_pair("two")
     with pytest.raises(EstimationError) as ei:
-        estimate_geometry(p.img0, p.img1, camera=gt_camera(p))
+        estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p)))
     msg = ei.value.one_line()
     assert "compete" in msg and "--roi" in msg and "moving-1" in msg and "moving-2" in msg and "rotation" in msg
     # the listed regions are --roi spellings: each picks one object, which then plans
@@ -221,9 +225,10 @@ def test_item4_competing_moving_objects_are_refused_with_a_listing():
     regions = [tuple(int(v) for v in m) for m in re.findall(r"moving-\d: \d+ matches, rotation [\d.]+ deg, region (\d+),(\d+),(\d+),(\d+)", msg)]
     assert len(regions) >= 2
     for k in range(2):
-        geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), roi0=regions[k], roi1=regions[k])
+        geom, rep = estimate_geometry(p.img0, p.img1,
+                                      EstimationOptions(camera=gt_camera(p), roi=(regions[k], regions[k])))
         errs = [rot_err_deg(R_est(geom), p.motion(j)[0]) for j in range(2)]
-        assert min(errs) < ROT_TOL_DEG_SMALL_OBJECT, (errs, rep["motion"])
+        assert min(errs) < ROT_TOL_DEG_SMALL_OBJECT, (errs, rep.motion)
 
 
 # ---------------------------------------------------------------------------------------------- item 5
@@ -257,7 +262,7 @@ def test_item5_false_matches_on_their_epipolar_line_are_not_kept(monkeypatch):
     victims = [v for v in victims if inside[v]]
     slid = features.Correspondences(p0, c.p1_px, c.ids, c.kind, c.score, dict(c.stats))
     monkeypatch.setattr(features, "match_features", lambda *a, **k: slid)
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), points="all")
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p), points="all"))
     kept = set(geom.ids)
     assert not kept & {c.ids[v] for v in victims}, sorted(kept & {c.ids[v] for v in victims})
     assert rot_err_deg(R_est(geom), p.R_0_from_1) < 0.1
@@ -267,8 +272,8 @@ def test_item5_false_matches_on_their_epipolar_line_are_not_kept(monkeypatch):
 def test_item5_true_matches_are_supported():
     """The neighbour check keeps (nearly) every true match, depth edges included."""
     p = cached(("two_plane", "paper"), lambda: render_pair("two_plane", "paper"))
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), points="all")
-    ev = rep["evidence"]
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p), points="all"))
+    ev = rep.evidence
     assert ev["support_checked"] and ev["unsupported"] <= 0.01 * ev["inliers"]
 
 
@@ -280,7 +285,7 @@ def test_item7_unrelated_images_are_refused_with_the_numbers(scenes):
     a = cached(scenes[0], lambda: render_pair(*scenes[0]))
     b = cached(scenes[1], lambda: render_pair(*scenes[1]))
     with pytest.raises(EstimationError) as ei:
-        estimate_geometry(a.img0, b.img1)
+        estimate_geometry(a.img0, b.img1, EstimationOptions())
     msg = ei.value.one_line()
     assert ei.value.exit_code == 5
     # the numbers: the evidence test (inliers, ratio, spread, NFA), or the two-view stage's own count
@@ -297,10 +302,11 @@ def test_item7_user_matches_and_targets_keep_their_own_rules():
     X = np.array([[x, y, 0.0] for x in g for y in g[:2]])
     p0, _ = project(p.K, p.cMo_0, X)
     p1, _ = project(p.K, p.cMo_1, X)
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), matches=(p0, p1), points="all")
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(camera=gt_camera(p), matches=(p0, p1), points="all"))
     assert geom.m == 8
     assert rot_err_deg(R_est(geom), p.R_0_from_1) < 0.1
-    assert rep["evidence"]["inliers"] == 8
+    assert rep.evidence["inliers"] == 8
 
 
 def test_evidence_nfa():
@@ -317,16 +323,17 @@ def test_item8_wrong_focal_is_noticed():
     """--focal 20 % off on views that make the focal observable: a warning with both numbers (before: silent)."""
     p = cached(("two_plane", "general"), lambda: render_pair("two_plane", "general"))
     pp = (p.K[0, 2], p.K[1, 2])
-    _, rep = estimate_geometry(p.img0, p.img1, focal=(1 + FOCAL_ERROR) * p.K[0, 0], principal_point=pp)
-    hits = [w for w in rep["warnings"] if "differs by" in w]
-    assert len(hits) == 1 and "+2" in hits[0], rep["warnings"]
-    assert rep["focal_check"]["difference_pct"] == pytest.approx(100 * FOCAL_ERROR, abs=2.0)
-    _, rep = estimate_geometry(p.img0, p.img1, focal=p.K[0, 0], principal_point=pp)
-    assert not any("differs by" in w for w in rep["warnings"])
-    assert abs(rep["focal_check"]["difference_pct"]) < 1.0
+    _, rep = estimate_geometry(p.img0, p.img1,
+                               EstimationOptions(focal=(1 + FOCAL_ERROR) * p.K[0, 0], principal_point=pp))
+    hits = [w for w in rep.warnings if "differs by" in w]
+    assert len(hits) == 1 and "+2" in hits[0], rep.warnings
+    assert rep.focal_check["difference_pct"] == pytest.approx(100 * FOCAL_ERROR, abs=2.0)
+    _, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(focal=p.K[0, 0], principal_point=pp))
+    assert not any("differs by" in w for w in rep.warnings)
+    assert abs(rep.focal_check["difference_pct"]) < 1.0
 
 
 def test_item8_unobservable_focal_is_not_checked():
     p = cached(("planar", "general"), lambda: render_pair("planar", "general"))
-    _, rep = estimate_geometry(p.img0, p.img1, focal=1.2 * p.K[0, 0])
-    assert "focal_check" not in rep and not any("differs by" in w for w in rep["warnings"])
+    _, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(focal=1.2 * p.K[0, 0]))
+    assert not rep.focal_check and not any("differs by" in w for w in rep.warnings)

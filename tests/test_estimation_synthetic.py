@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ibvsplan.estimation.camera import CameraModel
+from ibvsplan.options import EstimationOptions
 from ibvsplan.pipeline import estimate_geometry, plan_to_output_pixels
 from ibvsplan.synthetic_images import render_pair
 
@@ -61,8 +62,8 @@ def errors(p, geom):
 @pytest.mark.parametrize("motion", ["general", "paper"])
 def test_calibrated_two_plane(motion):
     p = pair("two_plane", motion)
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), points="all")
-    assert rep["model"] == "essential"
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p), points="all"))
+    assert rep.model == "essential"
     r, t, d = errors(p, geom)
     assert r < ROT_TOL_DEG_CALIBRATED and t < TDIR_TOL_DEG_CALIBRATED and d < DEPTH_RATIO_TOL_CALIBRATED, (r, t, d)
     # eq. 3 holds for the kept points: Z0 p0 = G Z1 p1 + g (up to pixel noise)
@@ -75,19 +76,19 @@ def test_calibrated_two_plane(motion):
 @pytest.mark.parametrize("motion", ["general", "paper"])
 def test_self_calibration_two_plane(motion):
     p = pair("two_plane", motion)
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=None, points="all")
-    assert rep["focal_source"] == "self-calibration", rep["warnings"]
-    assert abs(rep["focal_px"] / p.K[0, 0] - 1) < FOCAL_TOL_SELFCAL
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=None, points="all"))
+    assert rep.focal_source == "self-calibration", rep.warnings
+    assert abs(rep.focal_px / p.K[0, 0] - 1) < FOCAL_TOL_SELFCAL
     r, t, d = errors(p, geom)
     assert r < ROT_TOL_DEG_SELFCAL and t < TDIR_TOL_DEG_SELFCAL and d < DEPTH_RATIO_TOL_SELFCAL, (r, t, d)
 
 
 def test_planar_scene_from_images():
     p = pair("planar", "general")
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), points="all")
-    assert rep["model"] == "homography"
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p), points="all"))
+    assert rep.model == "homography"
     # the whole plate is visible: cheirality leaves one valid decomposition
-    assert len(rep["homography_solutions"]) >= 1 and rep["homography_choice"] == 1
+    assert len(rep.homography_solutions) >= 1 and rep.homography_choice == 1
     r, t, d = errors(p, geom)
     assert r < ROT_TOL_DEG_PLANAR and t < 0.5 and d < DEPTH_RATIO_TOL_CALIBRATED, (r, t, d)
 
@@ -107,19 +108,23 @@ def _small_planar_target(p, noise_px=0.0, seed=0):
 def test_small_planar_target_two_solutions_rule_and_user_choice():
     p = pair("planar", "general")
     p0, p1 = _small_planar_target(p, noise_px=0.1)
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), matches=(p0, p1), points="all")
-    assert rep["model"] == "homography"
-    assert len(rep["homography_solutions"]) == 2 and rep["homography_choice"] == 1
-    assert any("valid decompositions" in w for w in rep["warnings"])
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(camera=gt_camera(p), matches=(p0, p1), points="all"))
+    assert rep.model == "homography"
+    assert len(rep.homography_solutions) == 2 and rep.homography_choice == 1
+    assert any("valid decompositions" in w for w in rep.warnings)
     r, t, d = errors(p, geom)
     assert r < 3.0 and t < 8.0, (r, t)  # a 6 cm target is ill-conditioned: 0.1 px noise -> ~2 deg
-    g2, rep2 = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), matches=(p0, p1), points="all", homography_solution=2)
-    assert rep2["homography_choice"] == 2
+    g2, rep2 = estimate_geometry(p.img0, p.img1,
+                                 EstimationOptions(camera=gt_camera(p), matches=(p0, p1), points="all",
+                                                   homography_solution=2))
+    assert rep2.homography_choice == 2
     assert errors(p, g2)[0] > 5.0  # the other solution is physically different
     from ibvsplan.errors import EstimationError
 
     with pytest.raises(EstimationError):
-        estimate_geometry(p.img0, p.img1, camera=gt_camera(p), matches=(p0, p1), homography_solution=3)
+        estimate_geometry(p.img0, p.img1,
+                          EstimationOptions(camera=gt_camera(p), matches=(p0, p1), homography_solution=3))
 
 
 def test_planar_scene_without_calibration_is_refused_its_rotation_depends_on_the_focal():
@@ -130,19 +135,21 @@ def test_planar_scene_without_calibration_is_refused_its_rotation_depends_on_the
 
     p = pair("planar", "general")
     with pytest.raises(EstimationError) as ei:
-        estimate_geometry(p.img0, p.img1, points=8)
+        estimate_geometry(p.img0, p.img1, EstimationOptions(points=8))
     assert ei.value.exit_code == 5 and "focal is not observable" in ei.value.what and "--camera" in ei.value.hint
-    geom, rep = estimate_geometry(p.img0, p.img1, points=8, focal=float(p.K[0, 0]), principal_point=(p.K[0, 2], p.K[1, 2]))
-    assert rep["method"] == "calibrated" and geom.m == 8 and "focal_sensitivity" not in rep
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(points=8, focal=float(p.K[0, 0]),
+                                                    principal_point=(p.K[0, 2], p.K[1, 2])))
+    assert rep.method == "calibrated" and geom.m == 8 and not rep.focal_sensitivity
 
 
 def test_pure_rotation_gives_g_zero_and_exact_G_without_calibration():
     p = pair("two_plane", "rotation")
     for cam in (None, gt_camera(p)):
-        geom, rep = estimate_geometry(p.img0, p.img1, camera=cam)
-        assert rep["model"] == "rotation"
+        geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=cam))
+        assert rep.model == "rotation"
         assert np.all(geom.g_0_from_1 == 0)
-        assert any("g = 0" in w for w in rep["warnings"])
+        assert any("g = 0" in w for w in rep.warnings)
         G_true = p.K @ p.R_0_from_1 @ np.linalg.inv(p.K)
         G = geom.G_0_from_1 / np.cbrt(np.linalg.det(geom.G_0_from_1))
         assert np.abs(G - G_true).max() / np.abs(G_true).max() < G_TOL_ROTATION
@@ -150,25 +157,26 @@ def test_pure_rotation_gives_g_zero_and_exact_G_without_calibration():
 
 def test_forward_motion_self_calibration_fails_and_says_so():
     p = pair("two_plane", "forward")
-    geom, rep = estimate_geometry(p.img0, p.img1)
-    assert rep["focal_source"] == "coarse-guess"
-    assert rep["model"] == "essential"
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions())
+    assert rep.focal_source == "coarse-guess"
+    assert rep.model == "essential"
     _, t, _ = errors(p, geom)
     assert t < 2.0  # the translation direction (the focus of expansion) is still right
 
 
 def test_known_focal_option():
     p = pair("two_plane", "general")
-    geom, rep = estimate_geometry(p.img0, p.img1, focal=p.K[0, 0], principal_point=(p.K[0, 2], p.K[1, 2]))
-    assert rep["focal_source"] == "option:--focal"
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(focal=p.K[0, 0], principal_point=(p.K[0, 2], p.K[1, 2])))
+    assert rep.focal_source == "option:--focal"
     r, t, d = errors(p, geom)
     assert r < ROT_TOL_DEG_CALIBRATED and t < TDIR_TOL_DEG_CALIBRATED
 
 
 def test_selection_is_stable_spread_and_sized():
     p = pair("two_plane", "general")
-    g1, _ = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), points=10)
-    g2, _ = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), points=10)
+    g1, _ = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p), points=10))
+    g2, _ = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=gt_camera(p), points=10))
     assert g1.m == 10 and g1.ids == g2.ids
     assert np.array_equal(g1.p0_px, g2.p0_px)
     w, h = g1.image_size
@@ -179,14 +187,16 @@ def test_selection_is_stable_spread_and_sized():
 def test_roi_restricts_features():
     p = pair("two_plane", "general")
     roi = (200, 120, 240, 200)
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), roi0=roi, roi1=roi, points="all")
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(camera=gt_camera(p), points="all", roi=(roi, roi)))
     x, y, w, h = roi
     assert np.all((geom.p0_px[:, 0] >= x - 1) & (geom.p0_px[:, 0] <= x + w) & (geom.p0_px[:, 1] >= y - 1) & (geom.p0_px[:, 1] <= y + h))
 
 
 def test_orb_features():
     p = pair("two_plane", "general")
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), features="orb", points="all")
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(camera=gt_camera(p), features="orb", points="all"))
     r, t, d = errors(p, geom)
     assert r < 3 * ROT_TOL_DEG_CALIBRATED and t < 3 * TDIR_TOL_DEG_CALIBRATED and d < 3 * DEPTH_RATIO_TOL_CALIBRATED
 
@@ -202,8 +212,9 @@ def test_user_matches_skip_detection():
     p0, _ = project(p.K, p.cMo_0, X)
     p1, _ = project(p.K, p.cMo_1, X)
     ids = [f"pt{i}" for i in range(40)]
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), matches=(p0, p1, ids), points="all")
-    assert rep["features"] == "matches-file" and geom.m == 40 and set(geom.ids) == set(ids)
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(camera=gt_camera(p), matches=(p0, p1, ids), points="all"))
+    assert rep.features == "matches-file" and geom.m == 40 and set(geom.ids) == set(ids)
     r, t, d = errors(p, geom)
     assert r < 0.01 and t < 0.05
 
@@ -212,8 +223,8 @@ def test_distortion_undistorts_and_plans_in_raw_pixels():
     dist = np.array([-0.25, 0.08, 0.0, 0.0, 0.0])
     p = pair("two_plane", "general", dist=dist)
     cam = gt_camera(p)
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=cam, points=12)
-    assert rep["pixels"] == "undistorted" and rep["output_pixels"] == "raw"
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=cam, points=12))
+    assert rep.pixels == "undistorted" and rep.output_pixels == "raw"
     r, t, d = errors(p, geom)
     assert r < 2 * ROT_TOL_DEG_CALIBRATED and t < 2 * TDIR_TOL_DEG_CALIBRATED and d < 2 * DEPTH_RATIO_TOL_CALIBRATED
     fov = geom.fov
@@ -233,8 +244,8 @@ def test_distortion_undistorts_and_plans_in_raw_pixels():
     out = plan_to_output_pixels(plan, geom)
     assert out.info["pixels"] == "raw"
     assert np.allclose(cam.undistort_px(out.p_px[0]), plan.p_px[0], atol=1e-6)
-    g_u, rep_u = estimate_geometry(p.img0, p.img1, camera=cam, points=12, undistorted_output=True)
-    assert rep_u["output_pixels"] == "undistorted"
+    g_u, rep_u = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=cam, points=12, undistorted_output=True))
+    assert rep_u.output_pixels == "undistorted"
     out_u = plan_to_output_pixels(plan, g_u)
     assert out_u.info["pixels"] == "undistorted" and np.array_equal(out_u.p_px, plan.p_px)
 
@@ -256,7 +267,8 @@ def test_plan_from_images_is_feasible(calibrated, algorithm):
     import ibvsplan
 
     p = pair("two_plane", "paper")
-    geom, _ = estimate_geometry(p.img0, p.img1, camera=gt_camera(p) if calibrated else None, points=12)
+    geom, _ = estimate_geometry(p.img0, p.img1,
+                                EstimationOptions(camera=gt_camera(p) if calibrated else None, points=12))
     plan = ibvsplan.plan(geom, algorithm=algorithm, samples=21)
     if algorithm == "cmin":
         assert plan.visible  # (a may leave the FOV on this motion; it is still feasible)
@@ -273,17 +285,19 @@ TARGET_ROT_TOL_DEG = 0.5   # marker/board corners on a rendered 640x480 image
 @pytest.mark.parametrize("motion", ["general", "roll"])
 def test_aruco_markers(motion):
     p = pair("aruco", motion)
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), features="aruco:DICT_4X4_50", points="all")
-    assert rep["model"] == "homography" and geom.m == 16
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(camera=gt_camera(p), features="aruco:DICT_4X4_50", points="all"))
+    assert rep.model == "homography" and geom.m == 16
     assert set(geom.ids) == {f"m{i}.{k}" for i in range(4) for k in range(4)}
     assert errors(p, geom)[0] < TARGET_ROT_TOL_DEG
 
 
 def test_chessboard_large_roll_resolved():
     p = pair("chessboard", "roll")  # 140 deg: beyond the 180-deg symmetry of the corner grid
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), features="chessboard:9x6", points="all")
-    assert rep["target"]["board_orientation_rule"] == "square-colours"
-    assert not any("ambiguous" in w for w in rep["warnings"])
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(camera=gt_camera(p), features="chessboard:9x6", points="all"))
+    assert rep.target["board_orientation_rule"] == "square-colours"
+    assert not any("ambiguous" in w for w in rep.warnings)
     assert errors(p, geom)[0] < TARGET_ROT_TOL_DEG
     assert geom.ids[:3] == ("c0", "c1", "c2")
 
@@ -313,11 +327,12 @@ def test_plain_9x6_board_orientation_from_the_square_colours():
     K, img0, goals = _board_views("chessboard_plain", (140, 175, -120))
     cam = CameraModel(K, None, (640, 480), "t")
     for img1, R in goals:
-        geom, rep = estimate_geometry(img0, img1, camera=cam, features="chessboard:9x6", points="all")
+        geom, rep = estimate_geometry(img0, img1,
+                                      EstimationOptions(camera=cam, features="chessboard:9x6", points="all"))
         R_est = np.linalg.inv(geom.K) @ geom.G_0_from_1 @ geom.K
         assert rot_err_deg(R_est, R) < TARGET_ROT_TOL_DEG, rot_err_deg(np.eye(3), R)
-        assert rep["target"]["board_orientation_rule"] == "square-colours"
-        assert not any("orientation" in w for w in rep["warnings"])
+        assert rep.target["board_orientation_rule"] == "square-colours"
+        assert not any("orientation" in w for w in rep.warnings)
 
 
 def test_symmetric_8x6_board_warns_and_flip_takes_the_other_numbering():
@@ -328,10 +343,11 @@ def test_symmetric_8x6_board_warns_and_flip_takes_the_other_numbering():
 
     K, img0, [(img1, R)] = _board_views("chessboard_8x6_plain", (140,))
     cam = CameraModel(K, None, (640, 480), "t")
-    geom, rep = estimate_geometry(img0, img1, camera=cam, features="chessboard:8x6", points="all")
-    assert any("orientation is ambiguous" in w for w in rep["warnings"])
+    geom, rep = estimate_geometry(img0, img1, EstimationOptions(camera=cam, features="chessboard:8x6", points="all"))
+    assert any("orientation is ambiguous" in w for w in rep.warnings)
     assert rot_err_deg(np.linalg.inv(geom.K) @ geom.G_0_from_1 @ geom.K, R) > 170  # the assumption is wrong here
-    geom, rep = estimate_geometry(img0, img1, camera=cam, features="chessboard:8x6:flip", points="all")
+    geom, rep = estimate_geometry(img0, img1,
+                                  EstimationOptions(camera=cam, features="chessboard:8x6:flip", points="all"))
     assert rot_err_deg(np.linalg.inv(geom.K) @ geom.G_0_from_1 @ geom.K, R) < TARGET_ROT_TOL_DEG
     with pytest.raises(InputError, match="not symmetric"):
         parse_target("chessboard:9x6:flip")

@@ -12,6 +12,7 @@ from ibvsplan.errors import EstimationError
 from ibvsplan.estimation.calibration import (FOCAL_SENSITIVITY_MAX_DEG, Calibration, focal_range_px,
                                              focal_sensitivity)
 from ibvsplan.estimation.camera import CameraModel
+from ibvsplan.options import EstimationOptions
 from ibvsplan.pipeline import estimate_geometry
 from ibvsplan.synthetic_images import render_pair
 
@@ -35,7 +36,7 @@ def test_planar_pair_with_a_far_off_guess_is_refused_with_the_numbers(focal_px):
     warning.  Now exit 5: the angles at the ends of the focal range, and the ways out."""
     p = render_pair("planar", "general", focal_px=focal_px)
     with pytest.raises(EstimationError) as ei:
-        estimate_geometry(p.img0, p.img1)
+        estimate_geometry(p.img0, p.img1, EstimationOptions())
     e = ei.value
     assert e.exit_code == 5
     assert "focal is not observable" in e.what and "rotation depends on it" in e.what
@@ -45,21 +46,21 @@ def test_planar_pair_with_a_far_off_guess_is_refused_with_the_numbers(focal_px):
         assert way in e.hint
     # with the true K the same pair plans, accurately
     cam = CameraModel(p.K, None, (640, 480), "truth")
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=cam)
-    assert rep["method"] == "calibrated" and rot_err_deg(R_est(geom), p.R_0_from_1) < SMALL_ROT_TOL_DEG
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions(camera=cam))
+    assert rep.method == "calibrated" and rot_err_deg(R_est(geom), p.R_0_from_1) < SMALL_ROT_TOL_DEG
 
 
 def test_forward_motion_with_the_guess_still_plans_and_records_the_check():
     """Forward motion: the rotation (~0) does not depend on f; planned as before, with the coarse-guess warning
     and the check in the geometry file (estimation.focal_sensitivity)."""
     p = render_pair("two_plane", "forward")
-    geom, rep = estimate_geometry(p.img0, p.img1)
-    assert rep["method"] == "coarse-guess"
-    fs = rep["focal_sensitivity"]
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions())
+    assert rep.method == "coarse-guess"
+    fs = rep.focal_sensitivity
     assert fs["verdict"] == "independent" and fs["rotation_spread_deg"] <= FOCAL_SENSITIVITY_MAX_DEG
     assert fs["guess_px"] == 768.0 and fs["guess_px"] in fs["focals_px"] and len(fs["theta_deg"]) == len(fs["focals_px"])
     assert min(fs["focals_px"]) == pytest.approx(focal_range_px((640, 480))[0], abs=0.01)
-    assert any("coarse guess" in w for w in rep["warnings"])
+    assert any("coarse guess" in w for w in rep.warnings)
     assert rot_err_deg(R_est(geom), p.R_0_from_1) < FORWARD_ROT_TOL_DEG
     assert geom.meta["estimation"]["focal_sensitivity"] == fs
 
@@ -67,15 +68,15 @@ def test_forward_motion_with_the_guess_still_plans_and_records_the_check():
 def test_planar_forward_move_plans_with_the_guess():
     """A plane approached head-on (tiny rotation): the decomposition's rotation barely depends on f."""
     p = render_pair("planar", "forward")
-    geom, rep = estimate_geometry(p.img0, p.img1)
-    assert rep["method"] == "coarse-guess" and rep["focal_sensitivity"]["verdict"] == "independent"
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions())
+    assert rep.method == "coarse-guess" and rep.focal_sensitivity["verdict"] == "independent"
     assert rot_err_deg(R_est(geom), p.R_0_from_1) < SMALL_ROT_TOL_DEG
 
 
 def test_pure_rotation_is_not_checked_G_does_not_use_K():
     p = render_pair("two_plane", "rotation")
-    geom, rep = estimate_geometry(p.img0, p.img1)
-    assert rep["model"] == "rotation" and rep["focal_sensitivity"]["verdict"] == "not-applicable"
+    geom, rep = estimate_geometry(p.img0, p.img1, EstimationOptions())
+    assert rep.model == "rotation" and rep.focal_sensitivity["verdict"] == "not-applicable"
 
 
 def test_stage_function_on_arrays():

@@ -503,14 +503,17 @@ def test_12bit_png_keeps_its_contrast(tmp_path):
 def test_12bit_pair_estimates_like_the_8bit_pair(kit, tmp_path):
     import cv2
 
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import geometry_from_inputs
 
     pair = kit["pair"]
     for i, im in enumerate((pair.img0, pair.img1)):
         cv2.imwrite(str(tmp_path / f"{i}.png"), im.astype(np.uint16) << 4)
-    g12, r12 = geometry_from_inputs([str(tmp_path / "0.png"), str(tmp_path / "1.png")], camera=None, focal=float(pair.K[0, 0]))
-    g8, r8 = geometry_from_inputs([str(kit["dir"] / "a.png"), str(kit["dir"] / "b.png")], focal=float(pair.K[0, 0]))
-    assert r12["inliers"] == r8["inliers"] > 50
+    g12, r12 = geometry_from_inputs([str(tmp_path / "0.png"), str(tmp_path / "1.png")],
+                                    EstimationOptions(camera=None, focal=float(pair.K[0, 0])))
+    g8, r8 = geometry_from_inputs([str(kit["dir"] / "a.png"), str(kit["dir"] / "b.png")],
+                                  EstimationOptions(focal=float(pair.K[0, 0])))
+    assert r12.inliers == r8.inliers > 50
     np.testing.assert_allclose(g12.G_0_from_1, g8.G_0_from_1)
 
 

@@ -112,8 +112,7 @@ def _cycles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
 def test_the_graph_sees_imports_inside_functions():
     """The walker itself: a function-level import is an edge, a relative ``from . import x`` names the submodule."""
     g = import_graph()
-    assert "ibvsplan.estimation.routes" in g["ibvsplan.pipeline"] or any(
-        m.startswith("ibvsplan.estimation") for m in g["ibvsplan.pipeline"])
+    assert "ibvsplan.estimation.routes" in g["ibvsplan.pipeline"]  # imported inside the stage functions
     assert {"ibvsplan.estimation.probe", "ibvsplan.estimation.infinity", "ibvsplan.estimation.twoview"} <= \
         g["ibvsplan.estimation.routes"]
     assert "ibvsplan.cli._common" in g["ibvsplan.cli.plan"]

@@ -149,14 +149,17 @@ def _exact_matches(K, dist, motion="paper", n=300, seed=0):
 def test_raw_plan_keeps_the_margin_from_the_raw_border(dist, margin):
     """Before: barrel 17.2 px for a 20 px margin (reported clearance 5.9), pincushion reported NOT visible (-10.4)."""
     import ibvsplan
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import estimate_geometry, plan_to_output_pixels
     from ibvsplan.types import Margins
 
     K = np.array([[560.0, 0, 322.5], [0, 560.0, 237.5], [0, 0, 1]])
     q0, q1 = _exact_matches(K, dist)
     blank = np.zeros((SIZE[1], SIZE[0]), np.uint8)
-    geom, rep = estimate_geometry(blank, blank, camera=CameraModel(K, dist, SIZE, "t"), matches=(q0, q1), points=12)
-    assert rep["pixels"] == "undistorted"
+    geom, rep = estimate_geometry(blank, blank,
+                                  EstimationOptions(camera=CameraModel(K, dist, SIZE, "t"), matches=(q0, q1),
+                                                    points=12))
+    assert rep.pixels == "undistorted"
     plan = ibvsplan.plan(geom, algorithm="cmin", margin=margin)
     out = plan_to_output_pixels(plan, geom)
     m = Margins.parse(margin)
@@ -238,13 +241,15 @@ print(",".join(sorted(m for m in sys.modules if m.split(".")[0] in ("cv2", "pyco
 
 
 def test_issue_lens_estimate_is_accurate(issue_render):
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import estimate_geometry
 
     _, p = issue_render
-    geom, rep = estimate_geometry(p.img0, p.img1, camera=CameraModel(p.K, ISSUE_D, SIZE, "t"), points="all")
+    geom, rep = estimate_geometry(p.img0, p.img1,
+                                  EstimationOptions(camera=CameraModel(p.K, ISSUE_D, SIZE, "t"), points="all"))
     R = np.linalg.inv(geom.K) @ geom.G_0_from_1 @ geom.K
     err = np.degrees(np.arccos(np.clip((np.trace(R.T @ p.R_0_from_1) - 1) / 2, -1, 1)))
-    assert rep["inliers"] > 500 and err < 0.1
+    assert rep.inliers > 500 and err < 0.1
     # every kept point undistorts onto the true ray: its true depth exists (it is on the scene)
     assert np.isfinite(p.true_depth0(geom.p0_px)).all()
 
@@ -253,6 +258,7 @@ def test_visp_kud_camera_file_plans_in_raw_pixels(tmp_path):
     """ViSP camera.xml with kud (vpXmlParserCamera's documented example, 640x480): kud is OpenCV's k1."""
     import ibvsplan
     from ibvsplan.io.camera_file import load_camera
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import estimate_geometry, plan_to_output_pixels
 
     xml = tmp_path / "camera.xml"
@@ -283,7 +289,7 @@ def test_visp_kud_camera_file_plans_in_raw_pixels(tmp_path):
     assert np.allclose(cam.distort_px(x @ cam.K[:2, :2].T + cam.K[:2, 2]), visp, atol=1e-9)
     q0, q1 = _exact_matches(cam.K, cam.dist, motion="general")
     blank = np.zeros((480, 640), np.uint8)
-    geom, _ = estimate_geometry(blank, blank, camera=cam, matches=(q0, q1), points=12)
+    geom, _ = estimate_geometry(blank, blank, EstimationOptions(camera=cam, matches=(q0, q1), points=12))
     out = plan_to_output_pixels(ibvsplan.plan(geom, margin=20), geom)
     assert out.visible and raw_border_distance(out.p_px).min() >= 20 - 1e-6
 

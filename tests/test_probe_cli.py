@@ -335,6 +335,7 @@ def test_probe_route_goes_through_the_evidence_stage():
     """Stage 5 on the probe's kept tracks: the calibrated route's evidence rules refuse a weak probe estimate."""
     from ibvsplan.errors import EstimationError
     from ibvsplan.estimation.features import Correspondences
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import estimate_geometry
     from ibvsplan.synthetic_images import sample_tracks
 
@@ -349,13 +350,14 @@ def test_probe_route_goes_through_the_evidence_stage():
         return Correspondences(q0, q1, [f"k{i}" for i in range(n)], "sift", np.full(n, 0.5),
                                {"keypoints0": n, "keypoints1": n, "matches": n})
 
-    geom, rep = estimate_geometry(img, img, correspondences=corr(p0[:200], p1[:200]), route="probe",
-                                  route_options={"p2_px": p2[:200]})
-    assert rep["method"] == "probe" and rep["evidence"]["support_checked"] and rep["evidence"]["inliers"] >= 190
-    assert geom.K is None and rep["focal_px"] is None
+    geom, rep = estimate_geometry(img, img, EstimationOptions(), correspondences=corr(p0[:200], p1[:200]),
+                                  route="probe", route_options={"p2_px": p2[:200]})
+    assert rep.method == "probe" and rep.evidence["support_checked"] and rep.evidence["inliers"] >= 190
+    assert geom.K is None and rep.focal_px is None
     # 60 true tracks among 260 (the other goal points anywhere): the probe fits them, the evidence does not suffice
     q1 = p1[:260].copy()
     q1[60:] = rng.uniform([20, 20], [620, 460], (200, 2))
     with pytest.raises(EstimationError, match="inlier ratio below 25 %") as ei:
-        estimate_geometry(img, img, correspondences=corr(p0[:260], q1), route="probe", route_options={"p2_px": p2[:260]})
+        estimate_geometry(img, img, EstimationOptions(), correspondences=corr(p0[:260], q1), route="probe",
+                          route_options={"p2_px": p2[:260]})
     assert ei.value.exit_code == 5 and "of 260 matches" in ei.value.what

@@ -56,6 +56,7 @@ def test_rbt_short_baseline_is_not_decomposed_as_a_plane(shared_data):
     103 deg off, no warning.  Now: essential matrix, 1.3 deg (SIFT+E on these frames is no better)."""
     from ibvsplan.io.camera_file import load_camera
     from ibvsplan.io.images import read_gray
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import estimate_geometry
 
     d = shared_data / "visp_rbt_sequence"
@@ -64,8 +65,8 @@ def test_rbt_short_baseline_is_not_decomposed_as_a_plane(shared_data):
     grid = json.loads((d / "apriltag_data.json").read_text())["grid"]
     M = np.array(grid[0], float).reshape(4, 4) @ np.linalg.inv(np.array(grid[20], float).reshape(4, 4))
     geom, rep = estimate_geometry(read_gray(d / "color_image_0000.png"), read_gray(d / "color_image_0020.png"),
-                                  camera=load_camera(d / "camera.xml"))
-    assert rep["model"] == "essential"
+                                  EstimationOptions(camera=load_camera(d / "camera.xml")))
+    assert rep.model == "essential"
     R = np.linalg.inv(geom.K) @ geom.G_0_from_1 @ geom.K
     assert rotation_angle_deg(R.T @ M[:3, :3]) < 2.0
 
@@ -78,6 +79,7 @@ def test_self_calibrated_focal_is_not_used_for_a_plane(monkeypatch):
     solver's 300 px.  Simulated by a solver that always returns a (wrong) focal on a rendered planar scene."""
     from ibvsplan.errors import EstimationError
     from ibvsplan.estimation import calibration
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import estimate_geometry
     from ibvsplan.synthetic_images import render_pair
 
@@ -85,7 +87,7 @@ def test_self_calibrated_focal_is_not_used_for_a_plane(monkeypatch):
                         lambda *a, **k: calibration.FocalEstimate(300.0, "ok", "UNCALIBRATED", 100))
     p = render_pair("planar", "general")
     with pytest.raises(EstimationError) as ei:
-        estimate_geometry(p.img0, p.img1, points=8)
+        estimate_geometry(p.img0, p.img1, EstimationOptions(points=8))
     guess = calibration.COARSE_FOCAL_FACTOR * max(p.image_size)
     assert "focal is not observable" in ei.value.what and f"coarse guess {guess:.0f} px" in ei.value.what
 
@@ -96,13 +98,15 @@ def test_visp_chessboard_sift_without_calibration_does_not_self_calibrate_on_the
     trust sweep the guess is refused (the board's rotation depends on the focal; exit 5), never the 257 px."""
     from ibvsplan.errors import EstimationError
     from ibvsplan.io.images import read_gray
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import estimate_geometry
 
     d = shared_data / "visp_franka_eye_in_hand"
     if not d.is_dir():
         pytest.skip("visp_franka_eye_in_hand absent")
     with pytest.raises(EstimationError) as ei:
-        estimate_geometry(read_gray(d / "franka_image-2.png"), read_gray(d / "franka_image-3.png"))
+        estimate_geometry(read_gray(d / "franka_image-2.png"), read_gray(d / "franka_image-3.png"),
+                          EstimationOptions())
     assert "focal is not observable" in ei.value.what and "coarse guess 768 px" in ei.value.what
 
 

@@ -7,7 +7,42 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["EstimationReport", "assemble_report"]
+__all__ = ["EstimationReport", "BagFrames", "assemble_report"]
+
+
+@dataclass(frozen=True)
+class BagFrames:
+    """Where the frames of an estimate came from when the input was a bag (``ibvsplan.io.bags.read_image_pair``):
+    the image ``topic``, the bag (receive) times ``stamps_ns`` of the initial and goal frames (ns), and the probe
+    frame's index and time when one was read (``--probe-index`` / ``--probe-time``)."""
+
+    topic: str | None
+    stamps_ns: tuple[int, ...] = ()
+    probe_index: int | None = None
+    probe_stamp_ns: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "stamps_ns", tuple(int(s) for s in self.stamps_ns))
+
+    @property
+    def goal_stamp_ns(self) -> int | None:
+        """The goal frame's time (ns), or None (e.g. stamps unknown)."""
+        return self.stamps_ns[1] if len(self.stamps_ns) > 1 else None
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``bag`` record of the report (and of the geometry file's ``estimation``)."""
+        d: dict[str, Any] = {"topic": self.topic, "stamps_ns": list(self.stamps_ns)}
+        if self.probe_index is not None:
+            d.update(probe_index=int(self.probe_index), probe_stamp_ns=int(self.probe_stamp_ns))
+        return d
+
+    @classmethod
+    def from_meta(cls, meta: "dict | None") -> "BagFrames | None":
+        """The record back from a geometry's ``meta`` (a geometry file written by ``estimate`` from a bag), or None."""
+        rec = ((meta or {}).get("estimation") or {}).get("bag")
+        if not isinstance(rec, dict):
+            return None
+        return cls(rec.get("topic"), tuple(rec.get("stamps_ns") or ()), rec.get("probe_index"), rec.get("probe_stamp_ns"))
 
 
 @dataclass
@@ -47,9 +82,16 @@ class EstimationReport:
     warnings: list = field(default_factory=list)
     timings_s: dict = field(default_factory=dict)
     inputs: list = field(default_factory=list)
+    bag: BagFrames | None = None         # the input was a bag: its topic and frame times
+    probe_image: str | None = None       # the probe image file read (recorded under ``probe``)
+    infinity_mask_file: str | None = None  # the far-region mask file read (recorded under ``infinity``)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, timings: bool = True) -> dict[str, Any]:
+        """The report as plain data (the ``estimation`` record of a geometry file is ``to_dict(timings=False)``:
+        same inputs, same bytes)."""
         d = asdict(self)
+        d.pop("probe_image")
+        d.pop("infinity_mask_file")
         d["keypoints"] = list(self.keypoints)
         # no K at all (a calibration-free route without --camera/--focal/CameraInfo): focal and principal point None
         d["principal_point"] = None if self.principal_point is None else [round(float(v), 4) for v in self.principal_point]
@@ -67,6 +109,17 @@ class EstimationReport:
         for k in ("probe", "infinity"):
             if not getattr(self, k):
                 d.pop(k)
+        # the file a route read, beside its numbers
+        if self.probe_image is not None and "probe" in d:
+            d["probe"] = {"image": self.probe_image, **d["probe"]}
+        if self.infinity_mask_file is not None and "infinity" in d:
+            d["infinity"] = {"mask": self.infinity_mask_file, **d["infinity"]}
+        if self.bag is None:
+            d.pop("bag")
+        else:
+            d["bag"] = self.bag.as_dict()
+        if not timings:
+            d.pop("timings_s")
         if not self.homography_solutions:
             d.pop("homography_solutions")
             d.pop("homography_choice")
