@@ -198,6 +198,27 @@ def _finite_type(t: click.ParamType) -> click.ParamType:
     return FiniteFloat()
 
 
+def _non_empty(t: click.ParamType) -> click.ParamType:
+    """A copy of the option type ``t`` (a type can be shared: click.STRING) whose conversion refuses an empty
+    value: ``--infinity-roi ''`` is a usage error, never "not given" (it would be dropped silently) nor a path
+    (``''`` is the current folder)."""
+    import copy
+
+    if getattr(t, "_refuses_empty", False):
+        return t
+    t = copy.copy(t)
+    convert = t.convert
+
+    def refuse_empty(value, param, ctx):  # noqa: ANN001, ANN202
+        if isinstance(value, str) and not value.strip():
+            t.fail("the value is empty; give one, or leave the option out", param, ctx)
+        return convert(value, param, ctx)
+
+    t.convert = refuse_empty  # (the instance's attribute: isinstance checks and the help see the same type)
+    t._refuses_empty = True
+    return t
+
+
 _HARDENED: set[int] = set()
 
 
@@ -207,7 +228,9 @@ def harden_params(cmd: click.Command) -> click.Command:
     * every float option refuses NaN and infinity (usage error, exit 2; `--focal nan`, `--duration inf`);
     * click.Path options do no checks of their own: a missing, unreadable file or a directory given as a
       file is an input error (exit 3) reported by the loader with what, where and how to fix it, not a
-      usage error (exit 2).
+      usage error (exit 2);
+    * every option that takes a value refuses an empty one (usage error, exit 2): ``--infinity-roi ''`` is not
+      "no far region", ``--camera ''`` not the current folder, ``--out-dir ''`` not here.
     """
     if id(cmd) in _HARDENED:
         return cmd
@@ -218,6 +241,8 @@ def harden_params(cmd: click.Command) -> click.Command:
             p.type.exists = False
             p.type.file_okay = p.type.dir_okay = True
             p.type.readable = p.type.writable = p.type.executable = False
+        if isinstance(p, click.Option) and not p.is_flag and not p.count:
+            p.type = _non_empty(p.type)
     _HARDENED.add(id(cmd))
     return cmd
 
