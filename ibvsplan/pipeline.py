@@ -487,6 +487,8 @@ def geometry_from_inputs(inputs: Sequence[str], opts: "EstimationOptions | None"
     inputs = [str(i) for i in inputs]
     if len(inputs) not in (1, 2):
         raise UsageError(f"{len(inputs)} inputs given", hint="give INITIAL GOAL image files, or one bag")
+    if len(inputs) == 2:
+        _check_two_images(inputs)
     check_usage(opts, frames, bag=len(inputs) == 1)
     tm: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -501,6 +503,18 @@ def geometry_from_inputs(inputs: Sequence[str], opts: "EstimationOptions | None"
         if doubts:
             refuse_warned(doubts)
     return geom, rep
+
+
+def _check_two_images(inputs: list[str]) -> None:
+    """Two inputs are the initial and goal images: a bag among them is a usage error (exit 2), not an image that
+    cannot be read."""
+    from .io import bags
+
+    given = [i for i in inputs if bags.is_bag(i)]
+    if given:
+        what = f"{given[0]} is a bag" if len(given) == 1 else "both inputs are bags"
+        raise UsageError(f"two inputs given and {what}",
+                         hint="give two images or one bag (INITIAL GOAL image files, or BAG alone)")
 
 
 def _is_path(v) -> bool:
