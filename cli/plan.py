@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import click
 
-from ibvsplan.options import ALGORITHM_NAMES, DEFAULT_ALGORITHM, DEFAULT_MARGIN_PX, DEFAULT_SAMPLES, PlanRequest
+from ibvsplan.options import (ALGORITHM_NAMES, BAG_OPTION_NAMES, DEFAULT_ALGORITHM, DEFAULT_MARGIN_PX, DEFAULT_SAMPLES,
+                              PlanRequest)
 
 from ._bag_options import bag_options, frame_bundle
 from ._common import check_output_not_input, given_options, info, input_label, max_pixels_option, parse_with, run, warn
@@ -100,6 +101,8 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
             raise click.UsageError("give either --geometry FILE or INPUTS (two images or one bag), not both")
         if geometry_path is None and not inputs:
             raise click.UsageError("give --geometry FILE, or INPUTS (two images or one bag)")
+        if geometry_path is not None:
+            _refuse_input_options(ctx, input_opts)
         plan_format(output)  # unknown suffix -> error before any work
         req = PlanRequest(algorithm=algorithm, samples=samples, margin=margin, duration=duration,
                           select_point=select_point, normalized=normalized, camera_path=camera_path,
@@ -166,6 +169,17 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
         info(summary_line(out, label, req.output))  # clearance in the pixels that are written
 
     run(work, label)
+
+
+def _refuse_input_options(ctx: click.Context, input_opts: dict) -> None:
+    """Estimation and bag options given with ``--geometry`` (the geometry is estimated already): a usage error, not
+    options accepted and ignored (``--undistorted-output`` would not change the plan's pixels)."""
+    est, frames = estimation_bundle(ctx, input_opts), frame_bundle(ctx, input_opts)
+    given = (*est.estimation_given, *(n for n in BAG_OPTION_NAMES if n in frames.given))  # in the --help order
+    if given:
+        names = ", ".join("--" + n.replace("_", "-") for n in given)
+        raise click.UsageError(f"{names}: estimation or bag option(s), for INPUTS (two images or one bag); a --geometry "
+                               "FILE is estimated already: drop them, or give the INPUTS instead of --geometry")
 
 
 def _check_outputs(output: str, camera_path: str | None, write_bag: str | None) -> None:
