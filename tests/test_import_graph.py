@@ -139,3 +139,17 @@ def test_the_two_view_registry_imports_no_route():
     routes = {"ibvsplan.estimation.twoview", "ibvsplan.estimation.probe", "ibvsplan.estimation.infinity"}
     assert not g["ibvsplan.estimation.registry"] & routes
     assert not g["ibvsplan.estimation.geometry"]  # the leaf helpers import nothing of ibvsplan
+
+
+def test_an_estimate_imports_only_its_route():
+    """Start-up (issue 19): the routes' modules are imported when a route is asked for, not all of them."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from ibvsplan.estimation import routes; assert routes.route_needs_K('essential'); "
+            "print(sorted(m.rsplit('.', 1)[1] for m in sys.modules if m.rsplit('.', 1)[-1] in ('probe', 'infinity', "
+            "'twoview'))); assert not routes.route_needs_K('probe'); routes.load('nope'); "
+            "print(sorted(routes.TWO_VIEW_ROUTES))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[:2] == ["['twoview']", "['essential', 'infinity', 'probe']"]

@@ -9,7 +9,7 @@ Stages, in the order ``ibvsplan.pipeline.estimate_geometry`` runs them (contract
 3. ``motion``           ``segment_motions`` -> ``MotionSegmentation`` (static / moving sets, ``--motion``)
 4. ``routes``           ``two_view_model`` -> ``TwoViewModel`` (contract and registry ``TWO_VIEW_ROUTES`` in
    ``registry``; the routes ``twoview`` (essential), ``probe``, ``infinity`` register themselves there, and
-   ``routes`` imports them all)
+   ``routes`` imports the one an estimate asks for)
 5. ``verification``     ``verify`` -> ``Verification`` (evidence, neighbour support; ``evidence`` has the NFA)
 6. ``selection``        ``select`` -> ``Selection``
 

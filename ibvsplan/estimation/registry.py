@@ -4,7 +4,7 @@
 
 A route is a function ``route(p0_px, p1_px, calibration, **options) -> TwoViewModel`` that registers itself here
 with ``@register_route(name, needs_K=...)`` in its own module (``twoview``: the calibrated route ``essential``;
-``probe``; ``infinity``).  This module imports no route: :mod:`ibvsplan.estimation.routes` imports them all (the
+``probe``; ``infinity``).  This module imports no route: :mod:`ibvsplan.estimation.routes` imports them on demand (the
 pipeline imports that one), so a route may import the contract without closing an import circle.
 """
 
