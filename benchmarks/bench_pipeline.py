@@ -114,8 +114,8 @@ def main() -> None:
         out("")
         out("`estimate` = focal self-calibration (pycolmap) + E/H estimation + triangulation + selection. "
             "The subprocess time adds Python start-up and imports: the reference row (`plan --geometry`: "
-            "Python + numpy + the planner) plus cv2 and, for the self-calibration only, pycolmap (~0.1-0.15 s; "
-            "not imported with --camera/--focal, see the `--focal` rows). With ORB the in-process pipeline "
+            "Python + numpy + the planner) plus cv2 and pycolmap (~0.1-0.15 s: the self-calibration, and with "
+            "--camera/--focal the focal check; see the `--focal` rows and the Start-up section). With ORB the in-process pipeline "
             "is well under 0.2 s, so the 0.5 s target hinges on start-up time on the shared machine.")
     text = "\n".join(lines) + "\n"
     print(text)
