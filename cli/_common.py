@@ -154,6 +154,40 @@ def check_with(target: str) -> Callable:
     return callback
 
 
+def parse_with(target: str) -> Callable:
+    """A click callback parsing an option with the library's parser ``"module:function"`` (``ibvsplan.options``).
+
+    The parser is imported only when the option is given, and its result (a tuple of them for a ``multiple``
+    option) is what the command receives: the typed value its option bundle holds.  Its IbvsplanError becomes a
+    click BadParameter, i.e. a usage error (exit 2) naming the option.  Defaults pass unchanged (the bundle's
+    constructor reads them; and ``plan --geometry`` must not import the estimation stack)."""
+
+    def callback(ctx: click.Context, param: click.Parameter, value):  # noqa: ANN001, ANN202
+        if value is None or value == ():
+            return value  # (an empty string is parsed: `--margin ''` is a usage error)
+        if ctx.get_parameter_source(param.name) == click.core.ParameterSource.DEFAULT:
+            return value
+        import importlib
+
+        module, _, fn = target.partition(":")
+        parse = importlib.import_module(module)
+        for name in fn.split("."):
+            parse = getattr(parse, name)
+        try:
+            return tuple(parse(v) for v in value) if isinstance(value, tuple) else parse(value)
+        except IbvsplanError as exc:
+            msg = exc.what + (f"; {exc.hint}" if exc.hint else "")
+            raise click.BadParameter(msg, ctx=ctx, param=param) from None
+
+    return callback
+
+
+def given_options(ctx: click.Context, names: Sequence[str]) -> frozenset:
+    """The parameters among ``names`` that the command line gave (not left at their default)."""
+    src = click.core.ParameterSource
+    return frozenset(n for n in names if ctx.get_parameter_source(n) not in (None, src.DEFAULT, src.DEFAULT_MAP))
+
+
 def _finite(value, rv, typ: click.ParamType, param, ctx):  # noqa: ANN001, ANN202
     import math
 
@@ -184,6 +218,27 @@ def _finite_type(t: click.ParamType) -> click.ParamType:
     return FiniteFloat()
 
 
+def _non_empty(t: click.ParamType) -> click.ParamType:
+    """A copy of the option type ``t`` (a type can be shared: click.STRING) whose conversion refuses an empty
+    value: ``--infinity-roi ''`` is a usage error, never "not given" (it would be dropped silently) nor a path
+    (``''`` is the current folder)."""
+    import copy
+
+    if getattr(t, "_refuses_empty", False):
+        return t
+    t = copy.copy(t)
+    convert = t.convert
+
+    def refuse_empty(value, param, ctx):  # noqa: ANN001, ANN202
+        if isinstance(value, str) and not value.strip():
+            t.fail("the value is empty; give one, or leave the option out", param, ctx)
+        return convert(value, param, ctx)
+
+    t.convert = refuse_empty  # (the instance's attribute: isinstance checks and the help see the same type)
+    t._refuses_empty = True
+    return t
+
+
 _HARDENED: set[int] = set()
 
 
@@ -193,7 +248,9 @@ def harden_params(cmd: click.Command) -> click.Command:
     * every float option refuses NaN and infinity (usage error, exit 2; `--focal nan`, `--duration inf`);
     * click.Path options do no checks of their own: a missing, unreadable file or a directory given as a
       file is an input error (exit 3) reported by the loader with what, where and how to fix it, not a
-      usage error (exit 2).
+      usage error (exit 2);
+    * every option that takes a value refuses an empty one (usage error, exit 2): ``--infinity-roi ''`` is not
+      "no far region", ``--camera ''`` not the current folder, ``--out-dir ''`` not here.
     """
     if id(cmd) in _HARDENED:
         return cmd
@@ -204,6 +261,8 @@ def harden_params(cmd: click.Command) -> click.Command:
             p.type.exists = False
             p.type.file_okay = p.type.dir_okay = True
             p.type.readable = p.type.writable = p.type.executable = False
+        if isinstance(p, click.Option) and not p.is_flag and not p.count:
+            p.type = _non_empty(p.type)
     _HARDENED.add(id(cmd))
     return cmd
 
@@ -228,9 +287,11 @@ def check_output_not_input(output: "str | None", *inputs: "str | None") -> None:
 
 def max_pixels_option(f):
     """``--max-pixels N``: images (files and bag messages) above N pixels are refused before decoding."""
+    from ibvsplan.options import DEFAULT_MAX_PIXELS
+
     from ._help import INPUT, option
 
     return option(
         "--max-pixels", group=INPUT, type=click.IntRange(min=1), default=None, metavar="N",
         help="Refuse images with more than N pixels (checked from the file or message header, before any "
-             "decoding: a decompression bomb is not decoded). [default: 100000000]")(f)
+             f"decoding: a decompression bomb is not decoded). [default: {DEFAULT_MAX_PIXELS}]")(f)

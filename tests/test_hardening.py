@@ -225,7 +225,7 @@ CASES = [
     ("duration_nan", _plan("--duration", "nan"), 2, "not a finite number"),
     ("duration_inf", _plan("--duration", "inf"), 2, "not a finite number"),
     ("duration_negative", _plan("--duration", "-1"), 2, "--duration"),
-    ("margin_empty", _plan("--margin", ""), 2, "margin needs 1 or 4 values"),
+    ("margin_empty", _plan("--margin", ""), 2, "the value is empty"),
     ("margin_negative", _plan("--margin", "-5"), 2, "--margin"),
     ("margin_two_values", _plan("--margin", "1,2"), 2, "--margin"),
     ("margin_nan", _plan("--margin", "nan"), 2, "--margin"),
@@ -238,6 +238,16 @@ CASES = [
     ("three_images", lambda kit, d: (_copy(kit, d, "a.png", "b.png"), ["plan", "a.png", "b.png", "a.png", "-o", OUT])[1],
      2, "3 inputs"),
     ("no_inputs", lambda kit, d: ["plan", "-o", OUT], 2, "give --geometry FILE"),
+    ("bag_and_image", lambda kit, d: (_copy(kit, d, "run.bag", "a.png"), ["plan", "run.bag", "a.png", "-o", OUT])[1],
+     2, "run.bag is a bag; give two images or one bag"),
+    ("image_and_bag", lambda kit, d: (_copy(kit, d, "run.bag", "a.png"), ["estimate", "a.png", "run.bag", "-o", "g.yaml"])[1],
+     2, "run.bag is a bag; give two images or one bag"),
+    ("two_bags", lambda kit, d: (_copy(kit, d, "run.bag"), ["plan", "run.bag", "run.bag", "-o", OUT])[1],
+     2, "both inputs are bags; give two images or one bag"),
+    ("geometry_with_estimation_option", _plan("--undistorted-output"), 2,
+     "--undistorted-output: estimation or bag option(s), for INPUTS"),
+    ("geometry_with_options", _plan("--camera", "cam.yaml", "--points", "all", "--topic", "/cam"), 2,
+     "--camera, --points, --topic: estimation or bag option(s)"),
     ("geometry_and_inputs", lambda kit, d: (_copy(kit, d, "g.yaml", "a.png", "b.png"),
                                             ["plan", "a.png", "b.png", "--geometry", "g.yaml", "-o", OUT])[1], 2, "not both"),
     ("focal_nan", _est("--focal", "nan"), 2, "not a finite number"),
@@ -248,6 +258,16 @@ CASES = [
     ("roi_malformed", _est("--roi", "1,2,3"), 2, "bad ROI"),
     ("points_too_few", _est("--points", "2"), 2, "too few"),
     ("roi_nan", _est("--roi", "nan,0,10,10"), 2, "bad ROI"),
+    # an empty value is a usage error: never dropped as "not given", never a path (the current folder)
+    ("infinity_roi_empty", _est("--infinity-roi", ""), 2, "--infinity-roi': the value is empty"),
+    ("roi_empty", _est("--roi", "0,0,10,10", "--roi", " "), 2, "--roi': the value is empty"),
+    ("principal_point_empty", _est("--principal-point", ""), 2, "--principal-point': the value is empty"),
+    ("camera_empty", _est("--camera", ""), 2, "--camera': the value is empty"),
+    ("probe_empty", _est("--probe", ""), 2, "--probe': the value is empty"),
+    ("camera_path_empty", _plan("--camera-path", ""), 2, "--camera-path': the value is empty"),
+    ("topic_empty", _bag(_good_bag, "--topic", ""), 2, "--topic': the value is empty"),
+    ("batch_out_dir_empty", _batch(lambda kit, d: (_copy(kit, d, "run.bag"), ["run.bag", "-o", ""])[1]), 2,
+     "the value is empty"),
     # --- the calibration-free routes (issue 9): probe and points-at-infinity options
     ("probe_with_a_bag", _bag(_good_bag, "--probe", "a.png"), 2, "the input is a bag"),
     ("probe_index_with_images", _est("--probe-index", "1"), 2, "the inputs are images"),
@@ -551,14 +571,17 @@ def test_12bit_png_keeps_its_contrast(tmp_path):
 def test_12bit_pair_estimates_like_the_8bit_pair(kit, tmp_path):
     import cv2
 
+    from ibvsplan.options import EstimationOptions
     from ibvsplan.pipeline import geometry_from_inputs
 
     pair = kit["pair"]
     for i, im in enumerate((pair.img0, pair.img1)):
         cv2.imwrite(str(tmp_path / f"{i}.png"), im.astype(np.uint16) << 4)
-    g12, r12 = geometry_from_inputs([str(tmp_path / "0.png"), str(tmp_path / "1.png")], camera=None, focal=float(pair.K[0, 0]))
-    g8, r8 = geometry_from_inputs([str(kit["dir"] / "a.png"), str(kit["dir"] / "b.png")], focal=float(pair.K[0, 0]))
-    assert r12["inliers"] == r8["inliers"] > 50
+    g12, r12 = geometry_from_inputs([str(tmp_path / "0.png"), str(tmp_path / "1.png")],
+                                    EstimationOptions(camera=None, focal=float(pair.K[0, 0])))
+    g8, r8 = geometry_from_inputs([str(kit["dir"] / "a.png"), str(kit["dir"] / "b.png")],
+                                  EstimationOptions(focal=float(pair.K[0, 0])))
+    assert r12.inliers == r8.inliers > 50
     np.testing.assert_allclose(g12.G_0_from_1, g8.G_0_from_1)
 
 
