@@ -96,6 +96,7 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
 
     def work():
         from ibvsplan.io.plan_file import plan_format
+        from ibvsplan.outputs import needs_K
 
         if geometry_path is not None and inputs:
             raise click.UsageError("give either --geometry FILE or INPUTS (two images or one bag), not both")
@@ -112,61 +113,40 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
             check_output_not_input(o, *ins)
         _check_outputs(req.output, req.camera_path, req.write_bag)
         est = estimation_bundle(ctx, input_opts)
-        need = "--normalized" if req.normalized else "--camera-path" if req.camera_path else None
+        need = needs_K(req)
         kfree = est.probe is not None or est.far_given
         if need and geometry_path is None and len(inputs) == 2 and kfree and est.camera is None and est.focal is None:
             # a calibration-free route on images without --camera/--focal has no K at all: refuse before the work
             from ibvsplan.core.kinematics import known_K
 
             known_K(None, need)  # no camera
-        report = None
-        if geometry_path is not None:
-            from ibvsplan.io.geometry_file import load_geometry
+        geom, report = _geometry(ctx, geometry_path, inputs, input_opts, est, label)
+        from ibvsplan.outputs import plan_outputs
 
-            geom = load_geometry(geometry_path)
-        else:
-            from ibvsplan.pipeline import geometry_from_inputs
-
-            from .estimate import summary_line as estimate_summary
-
-            geom, report = geometry_from_inputs(list(inputs), est, frame_bundle(ctx, input_opts))
-            for w in report.warnings:
-                warn(w, label)
-            info(estimate_summary(report, label=f"{label}: estimate"))
-        K = None
-        if req.normalized or req.camera_path:
-            from ibvsplan.core.kinematics import known_K
-
-            K = known_K(geom, "--normalized" if req.normalized else "--camera-path")
-        from ibvsplan.core.planner import plan as make_plan
-        from ibvsplan.io.plan_file import write_plan
-
-        p = make_plan(geom, **req.planner_kwargs(), derivatives=2 if req.write_bag else 1)
-        if req.normalized:
-            from ibvsplan.core.kinematics import with_normalized
-
-            p = with_normalized(p, K)  # of the undistorted pixels, before any re-distortion below
-        from ibvsplan.pipeline import plan_to_output_pixels
-
-        # planned in undistorted pixels: written (and its clearance reported) in raw pixels unless asked otherwise
-        out = plan_to_output_pixels(p, geom)
-        write_plan(out, req.output)
-        if req.camera_path:
-            from ibvsplan.io.camera_path_file import write_camera_path
-
-            write_camera_path(p, req.camera_path, K)
-        if req.write_bag:
-            from ibvsplan.estimation.report import BagFrames
-            from ibvsplan.io.bag_writer import write_plan_bag
-
-            # the goal frame's time: the bag just estimated, or the one a geometry file was estimated from
-            frames = report.bag if report is not None else BagFrames.from_meta(geom.meta)
-            write_plan_bag(out, req.write_bag, stamp_ns=frames.goal_stamp_ns if frames else None, overwrite=True)
+        out = plan_outputs(geom, req, report=report).plan
         for w in out.warnings:
             warn(w, label)
         info(summary_line(out, label, req.output))  # clearance in the pixels that are written
 
     run(work, label)
+
+
+def _geometry(ctx: click.Context, geometry_path: str | None, inputs: tuple, input_opts: dict, est, label: str):  # noqa: ANN001
+    """(geometry, report): the geometry file loaded (report None), or the INPUTS estimated (warnings and the
+    estimate's summary line printed)."""
+    if geometry_path is not None:
+        from ibvsplan.io.geometry_file import load_geometry
+
+        return load_geometry(geometry_path), None
+    from ibvsplan.pipeline import geometry_from_inputs
+
+    from .estimate import summary_line as estimate_summary
+
+    geom, report = geometry_from_inputs(list(inputs), est, frame_bundle(ctx, input_opts))
+    for w in report.warnings:
+        warn(w, label)
+    info(estimate_summary(report, label=f"{label}: estimate"))
+    return geom, report
 
 
 def _refuse_input_options(ctx: click.Context, input_opts: dict) -> None:
