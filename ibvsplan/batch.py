@@ -223,10 +223,9 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
 
     Raises IbvsplanError subclasses on failure.
     """
-    from .core.planner import plan as plan_fn
     from .io.bags import is_bag
-    from .io.plan_file import write_plan
-    from .options import options_from_kwargs
+    from .options import PlanRequest, options_from_kwargs
+    from .outputs import PlanRecord, plan_outputs
     from .pipeline import geometry_from_inputs
 
     if not Path(bag).exists():
@@ -246,46 +245,19 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
     # input_opts: the CLI's option names (EstimationOptions/FrameSelection.as_kwargs(): the options fingerprint is
     # over them); parsed here into the bundles
     geometry, report = geometry_from_inputs([bag], *options_from_kwargs(input_opts))
-    K = None
-    if normalized or camera_path:
-        from .core.kinematics import known_K
-
-        K = known_K(geometry, "--normalized" if normalized else "--camera-path")
-    # the bag's JointTrajectory carries accelerations too
-    p = plan_fn(geometry, **plan_opts, **({"derivatives": 2} if write_bag else {}))
-    if normalized:
-        from .core.kinematics import with_normalized
-
-        p = with_normalized(p, K)  # of the undistorted pixels, before the re-distortion below (as `plan`)
-    import dataclasses
-
-    from . import pipeline
-
-    # the estimation's warnings travel with the plan (as with `ibvsplan plan`, which prints them), and the
-    # options fingerprint lets a later batch with other options redo this bag instead of skipping it
-    est_warnings = [w for w in report.warnings if w not in p.warnings]
-    inliers = report.inliers
-    p = dataclasses.replace(p, warnings=tuple(est_warnings) + tuple(p.warnings),
-                            info={**p.info, "batch_options": options_fingerprint(input_opts, plan_opts, normalized),
-                                  "batch_inliers": inliers})
-
-    planned = p
-    p = pipeline.plan_to_output_pixels(p, geometry)  # raw (re-distorted) pixels, as `ibvsplan plan`
     outs = outputs_for(bag, out_dir, write_bag, camera_path)
-    write_plan(p, outs[0])
-    if camera_path:
-        from .io.camera_path_file import write_camera_path
-
-        write_camera_path(planned, outs[-1], K)
-    if write_bag:
-        from .io.bag_writer import copy_bag_with_plan
-
-        copy_bag_with_plan(bag, outs[2], p, stamp_ns=report.bag.goal_stamp_ns if report.bag else None, overwrite=True)
-    # the YAML plan (it holds the options fingerprint) last: a failure part way leaves it stale, so the
-    # next batch redoes the bag instead of skipping it
-    write_plan(p, outs[1])
+    request = PlanRequest(**plan_opts, normalized=normalized, output=str(outs[0]),
+                          camera_path=str(outs[-1]) if camera_path else None,
+                          write_bag=str(outs[2]) if write_bag else None)
+    # the estimation's warnings travel with the plan (`ibvsplan plan` prints them), and the options fingerprint lets
+    # a later batch with other options redo this bag instead of skipping it; the YAML plan that holds it is written
+    # last (outputs.plan_outputs: `also`)
+    record = PlanRecord(info={"batch_options": options_fingerprint(input_opts, plan_opts, normalized),
+                              "batch_inliers": report.inliers}, warnings=tuple(report.warnings))
+    p = plan_outputs(geometry, request, report=report, also=(str(outs[1]),), bag_copy_of=bag if write_bag else None,
+                     record=record).plan
     return {
-        "inliers": inliers,
+        "inliers": report.inliers,
         "visible": bool(p.visible),
         "min_clearance_px": float(p.min_clearance_px),
         "endpoint_residual_px": float(p.endpoint_residual_px),
