@@ -96,7 +96,7 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
 
     def work():
         from ibvsplan.io.plan_file import plan_format
-        from ibvsplan.outputs import needs_K
+        from ibvsplan.outputs import needs_K, output_set, plan_outputs
 
         if geometry_path is not None and inputs:
             raise click.UsageError("give either --geometry FILE or INPUTS (two images or one bag), not both")
@@ -111,7 +111,7 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
         ins = (geometry_path, *inputs, *input_files(input_opts))
         for o in (req.output, req.camera_path, req.write_bag):
             check_output_not_input(o, *ins)
-        _check_outputs(req.output, req.camera_path, req.write_bag)
+        output_set(req)  # every output checked before the work (ibvsplan.outputs, rule 0)
         est = estimation_bundle(ctx, input_opts)
         need = needs_K(req)
         kfree = est.probe is not None or est.far_given
@@ -121,12 +121,10 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
 
             known_K(None, need)  # no camera
         geom, report = _geometry(ctx, geometry_path, inputs, input_opts, est, label)
-        from ibvsplan.outputs import plan_outputs
-
-        out = plan_outputs(geom, req, report=report).plan
-        for w in out.warnings:
+        res = plan_outputs(geom, req, report=report)
+        for w in res.plan.warnings:
             warn(w, label)
-        info(summary_line(out, label, req.output))  # clearance in the pixels that are written
+        info(summary_line(res.plan, label, res.written[0]))  # clearance in the pixels that are written
 
     run(work, label)
 
@@ -158,22 +156,3 @@ def _refuse_input_options(ctx: click.Context, input_opts: dict) -> None:
         names = ", ".join("--" + n.replace("_", "-") for n in given)
         raise click.UsageError(f"{names}: estimation or bag option(s), for INPUTS (two images or one bag); a --geometry "
                                "FILE is estimated already: drop them, or give the INPUTS instead of --geometry")
-
-
-def _check_outputs(output: str, camera_path: str | None, write_bag: str | None) -> None:
-    """Fail before any work when an extra output cannot be written (one line, exit 3)."""
-    from pathlib import Path
-
-    from ibvsplan.errors import InputError
-
-    for what, path in (("-o", output), ("--camera-path", camera_path), ("--write-bag", write_bag)):
-        if not path or path == "-":
-            continue
-        parent = Path(path).parent
-        if not (parent if str(parent) else Path(".")).is_dir():
-            prefix = "" if what == "-o" else f"{what}: "  # -o: the wording of the writer's own check
-            raise InputError(f"{prefix}output directory {str(parent)!r} does not exist", where=path, hint="create it first")
-        if what == "-o":
-            continue
-        if path in (output,) or (camera_path and write_bag and camera_path == write_bag):
-            raise InputError(f"{what} names the same file as another output", where=path, hint="give each output its own name")

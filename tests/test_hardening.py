@@ -425,6 +425,27 @@ CASES += [
 ]
 
 
+# issue 20: a command that fails changes none of its outputs (an earlier out.csv stays as it was)
+def _old_output(*extra: str, setup=None):  # noqa: ANN001, ANN202
+    def make(kit, d):  # noqa: ANN001, ANN202
+        _copy(kit, d, "g.yaml")
+        (d / OUT).write_text("the earlier plan\n")
+        if setup is not None:
+            setup(d)
+        return ["plan", "--geometry", "g.yaml", *extra, "-o", OUT]
+
+    return make
+
+
+CASES += [
+    ("camera_path_full_disk_keeps_the_plan", _old_output("--camera-path", "/dev/full"), 3, "No space left on device"),
+    ("camera_path_is_a_folder_keeps_the_plan", _old_output("--camera-path", "cdir", setup=lambda d: (d / "cdir").mkdir()),
+     3, "--camera-path: output path is a directory [cdir]"),
+    ("camera_path_folder_missing_keeps_the_plan", _old_output("--camera-path", "no/cam.tum"), 3,
+     "--camera-path: output directory 'no' does not exist"),
+]
+
+
 
 # cases that succeed (exit 0) and must not print any library noise either
 OK_CASES = [
@@ -777,13 +798,63 @@ def test_permission_denied_bag_is_an_input_error(kit):
         src = write_image_bag(d / "src_sqlite3", gray_frames(2), kind="sqlite3")
         shutil.copy(next(src.glob("*.db3")), d / "x.db3")
         os.chmod(d / "x.db3", 0)
+        (d / "out").mkdir()
+        os.chmod(d / "out", 0o777)  # the output can be written (outputs are checked before the work): the bag fails
         cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-m", "ibvsplan",
-               "plan", "x.db3", "-o", "never.csv"]  # d is not writable by nobody
+               "plan", "x.db3", "-o", "out/never.csv"]
         r = subprocess.run(cmd, cwd=d, capture_output=True, text=True, timeout=120)
         assert r.returncode == 3, r.stderr
         assert r.stderr.splitlines() == ["error: plan[x.db3]: cannot read bag (Permission denied) [x.db3]; check the file's permissions"]
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.mark.skipif(not _can_drop_to_nobody(), reason="needs root and setpriv to run a command as an unprivileged user")
+def test_a_read_only_camera_path_keeps_the_plan(kit):
+    """`--camera-path` in a folder the user may not write: exit 3 before the work, and `-o out.csv` (writable)
+    is not replaced (issue 20: a new out.csv was left behind)."""
+    import shutil
+    import tempfile
+
+    d = Path(tempfile.mkdtemp(prefix="ibvsplan-ro-"))
+    try:
+        os.chmod(d, 0o755)
+        _copy(kit, d, "g.yaml")
+        (d / "ro").mkdir(mode=0o555)
+        (d / "out").mkdir()
+        os.chmod(d / "out", 0o777)
+        (d / "out" / "out.csv").write_text("the earlier plan\n")
+        os.chmod(d / "out" / "out.csv", 0o666)
+        cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-m", "ibvsplan",
+               "plan", "--geometry", "g.yaml", "--camera-path", "ro/cam.tum", "-o", "out/out.csv"]
+        r = subprocess.run(cmd, cwd=d, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 3, r.stderr
+        assert r.stderr.splitlines() == ["error: plan[g.yaml]: --camera-path: output directory 'ro' is not writable "
+                                         "[ro/cam.tum]; check its permissions, or write the output elsewhere"]
+        assert (d / "out" / "out.csv").read_text() == "the earlier plan\n"
+        assert sorted(p.name for p in (d / "out").iterdir()) == ["out.csv"] and not list((d / "ro").iterdir())
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.mark.parametrize("bag", ["plan.bag", "plan.mcap", "plan_db3"])
+def test_write_bag_past_the_file_size_limit_keeps_every_output(kit, tmp_path, bag):
+    """`--write-bag` on a full disk (here `ulimit -f`, between the CSV's size and the bag's): exit 3 with the bag
+    as `[where]`, the earlier out.csv kept, no truncated bag and no temporary left (issue 20: out.csv replaced,
+    the error line without `[where]`, a truncated .bag/.mcap renamed into place, sqlite's `disk I/O error` exit 70)."""
+    _copy(kit, tmp_path, "g.yaml")
+    (tmp_path / OUT).write_text("the earlier plan\n")
+    args = ["plan", "--geometry", "g.yaml", "--write-bag", bag, "-o", OUT]
+    r = subprocess.run(["bash", "-c", 'ulimit -f 60; exec "$@"', "-", *PY, *args], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 3, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: plan[g.yaml]: cannot write the bag ("), lines
+    assert f"[{bag}]" in lines[0], lines
+    assert (tmp_path / OUT).read_text() == "the earlier plan\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["g.yaml", OUT])
+    ok = _run(args, tmp_path)  # the same command without the limit: both written (the CSV is below the limit)
+    assert ok.returncode == 0 and (tmp_path / OUT).stat().st_size < 60 * 1024, ok.stderr
 
 
 def test_simulate_out_file_is_refused_before_the_simulation(tmp_path, monkeypatch):

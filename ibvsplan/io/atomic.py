@@ -10,15 +10,19 @@ import contextlib
 import errno
 import io
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
-from typing import IO, Iterator
+from typing import IO, Callable, Iterator, TypeVar
 
-from ..errors import InputError
+from .._signals import held
+from ..errors import IbvsplanError, InputError
 
 __all__ = ["atomic_write", "write_bytes_atomic", "write_text_atomic", "is_stdio", "ensure_dir", "remove_stale_temps",
-           "temp_prefix"]
+           "temp_prefix", "OutputSet"]
+
+T = TypeVar("T")
 
 
 def is_stdio(path: "str | os.PathLike[str]") -> bool:
@@ -227,3 +231,255 @@ def ensure_dir(path: "str | os.PathLike[str]") -> Path:
         raise InputError(f"output directory is not writable ({exc.strerror or exc})", where=str(p),
                          hint="give a writable --out directory") from None
     return p
+
+
+# ---------------------------------------------------------------------------------------------
+# several outputs of one command: all new or all old
+
+
+class OutputSet:
+    """The outputs of one command, checked before the work and renamed into place together after it.
+
+    >>> outs = OutputSet()                                      # doctest: +SKIP
+    >>> outs.add("plan.csv", "-o"); outs.add("plan.bag", "--write-bag", tree=True, guard=vet)   # before the work
+    >>> with outs:                                              # an error in the block removes every temporary
+    ...     outs.put_text("plan.csv", text)                     # written to a temporary beside its target now
+    ...     outs.put_tree("plan.bag", lambda tmp: write_bag(tmp))   # a writer that makes a file or a folder at tmp
+    ...     outs.commit()                                       # every target replaced, in the order added
+
+    :meth:`add` checks a target without touching it: the parent folder exists and is writable, no two targets
+    name one file, a file target is not a folder, and a *tree* target (a bag: a file or a folder a writer makes)
+    that exists already is refused unless its ``guard`` accepts it (``guard(path)`` raises to refuse; no guard:
+    an existing tree is always refused).  An existing regular file at a file target is replaced (as ``cp`` and
+    every ``-o`` do).  ``-`` (stdout) and a target that is a device or a FIFO (``/dev/null``) are written
+    directly, at the commit.
+
+    :meth:`commit`, with SIGTERM and Ctrl-C held until it ends (``ibvsplan._signals.held`` in the CLI process,
+    SIGTERM blocked in a worker): the guards once more, then stdout and the devices, then one ``os.replace``
+    per target in the order the targets were added (a folder replaced by a folder: the old one is moved aside
+    to a hidden temporary first, removed after).  What "together" guarantees: nothing is replaced unless every
+    output was written completely; a failure before the commit changes none of the targets; each rename is
+    atomic; a crash in the commit itself (SIGKILL, power loss), between two renames, can leave the targets
+    renamed so far new and the others old, plus hidden temporaries that the next write of the same target
+    removes (:func:`remove_stale_temps`).
+    """
+
+    def __init__(self) -> None:
+        self._targets: dict[str, _Target] = {}
+
+    # -- before the work --------------------------------------------------------------------------------------
+    def add(self, path: "str | os.PathLike[str]", option: str = "-o", *, tree: bool = False,
+            guard: "Callable[[Path], None] | None" = None) -> None:
+        """Check ``path`` as an output named by ``option`` (``-o``, ``--camera-path``, ...; in the messages) and
+        remember it.  InputError (exit 3) when it cannot be written or must not be replaced (class doc)."""
+        t = _Target.of(path, option, tree, guard)
+        for other in self._targets.values():
+            if t.same_as(other):
+                raise InputError(f"{option} names the same file as another output", where=str(path),
+                                 hint="give each output its own name")
+        t.check()
+        self._targets[t.key] = t
+
+    # -- the work's results -----------------------------------------------------------------------------------
+    def put_text(self, path: "str | os.PathLike[str]", text: str) -> None:
+        """Stage ``text`` (UTF-8, ``\\n`` line ends) for target ``path``."""
+        self.put_bytes(path, text.encode("utf-8"))
+
+    def put_bytes(self, path: "str | os.PathLike[str]", data: bytes) -> None:
+        """Stage ``data`` for the file target ``path``: written (and synced) to a temporary beside it now, or kept
+        in memory for stdout and devices."""
+        t = self._target(path)
+        if t.stream:
+            t.data = bytes(data)
+            return
+        remove_stale_temps(t.path)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=temp_prefix(t.path), suffix=".tmp", dir=t.parent)
+        except OSError as exc:
+            raise InputError(f"cannot write output ({exc.strerror or exc})", where=str(t.path),
+                             hint="check the directory exists and is writable") from None
+        t.tmp = Path(tmp)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            os.chmod(tmp, 0o644)
+        except OSError as exc:
+            raise InputError(f"cannot write output ({exc.strerror or exc})", where=str(t.path),
+                             hint="check free space and permissions") from None
+
+    def put_tree(self, path: "str | os.PathLike[str]", write: "Callable[[Path], T]") -> T:
+        """Stage what ``write(tmp)`` makes at ``tmp`` (a file or a folder, named like the target, in a hidden
+        temporary folder beside it) for target ``path``; returns what ``write`` returns."""
+        t = self._target(path)
+        if t.stream:
+            raise InputError("output is not a file or a folder", where=str(t.path), hint="give a path in a folder")
+        remove_stale_temps(t.path)
+        try:
+            holder = Path(tempfile.mkdtemp(prefix=temp_prefix(t.path), suffix=".tmp", dir=t.parent))
+        except OSError as exc:
+            raise InputError(f"cannot write output ({exc.strerror or exc})", where=str(t.path),
+                             hint="check the directory exists and is writable") from None
+        t.holder, t.tmp = holder, holder / t.path.name
+        try:
+            return write(t.tmp)
+        except IbvsplanError as exc:  # the writer names its temporary: the message names the target
+            exc.what, exc.where = (None if s is None else s.replace(str(t.tmp), t.given).replace(str(holder), t.given)
+                                   for s in (exc.what, exc.where))
+            exc.args = (exc.one_line(),)
+            raise
+
+    # -- the end ----------------------------------------------------------------------------------------------
+    def commit(self) -> None:
+        """Replace every target with what was staged for it (class doc).  Every target must have been staged."""
+        import signal
+
+        missing = [str(t.path) for t in self._targets.values() if not t.staged]
+        if missing:
+            raise RuntimeError(f"outputs not staged: {', '.join(missing)}")
+        mask = getattr(signal, "pthread_sigmask", None)
+        with held():
+            old = mask(signal.SIG_BLOCK, {signal.SIGTERM}) if mask else None
+            try:
+                for t in self._targets.values():
+                    t.recheck()
+                broken = None
+                for t in self._targets.values():
+                    if t.stream:
+                        try:
+                            t.write_stream()
+                        except BrokenPipeError as exc:  # `-o - | head`: the reader went away, not a failure
+                            broken = exc
+                for t in self._targets.values():
+                    if not t.stream:
+                        t.rename()
+                if broken is not None:
+                    raise broken
+            finally:
+                if mask:
+                    mask(signal.SIG_SETMASK, old)
+                self.discard()
+
+    def discard(self) -> None:
+        """Remove every temporary (the targets are left as they are)."""
+        for t in self._targets.values():
+            t.clean()
+
+    def __enter__(self) -> "OutputSet":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:  # noqa: ANN001
+        self.discard()
+
+    def __len__(self) -> int:
+        return len(self._targets)
+
+    def _target(self, path: "str | os.PathLike[str]") -> "_Target":
+        key = _Target.key_of(path)
+        if key not in self._targets:
+            raise KeyError(f"{path} is not an output of this set (add it first)")
+        return self._targets[key]
+
+
+class _Target:
+    """One output of an :class:`OutputSet`: where it goes and what is staged for it."""
+
+    def __init__(self, path: Path, option: str, tree: bool, guard: "Callable[[Path], None] | None", given: str):
+        self.path, self.option, self.tree, self.guard, self.given = path, option, tree, guard, given
+        self.parent = path.parent if str(path.parent) else Path(".")
+        self.stream = not tree and (is_stdio(given) or (path.exists() and not path.is_file() and not path.is_dir()))
+        self.key = self.key_of(given)
+        self.tmp: "Path | None" = None
+        self.holder: "Path | None" = None
+        self.data: "bytes | None" = None
+
+    @staticmethod
+    def key_of(path: "str | os.PathLike[str]") -> str:
+        return "-" if is_stdio(path) else os.path.abspath(os.path.realpath(str(path)))
+
+    @classmethod
+    def of(cls, path: "str | os.PathLike[str]", option: str, tree: bool, guard: "Callable[[Path], None] | None") -> "_Target":
+        given = str(path)
+        p = Path(given)
+        if not is_stdio(given) and p.is_symlink() and not tree:
+            p = Path(os.path.realpath(p))  # written through: the file it points to is replaced, the link kept
+        return cls(p, option, tree, guard, given)
+
+    @property
+    def staged(self) -> bool:
+        return self.data is not None if self.stream else self.tmp is not None and os.path.lexists(self.tmp)
+
+    def same_as(self, other: "_Target") -> bool:
+        if self.key == other.key:
+            return True
+        try:
+            return not self.stream and os.path.samefile(self.path, other.path)
+        except OSError:
+            return False
+
+    def _named(self, msg: str) -> str:
+        return msg if self.option == "-o" else f"{self.option}: {msg}"
+
+    def check(self) -> None:
+        """The checks of :meth:`OutputSet.add` (nothing is touched)."""
+        if self.stream:
+            return
+        if not self.parent.is_dir():
+            raise InputError(self._named(f"output directory {str(self.parent)!r} does not exist"), where=self.given,
+                             hint="create it first")
+        if not os.access(self.parent, os.W_OK | os.X_OK):
+            raise InputError(self._named(f"output directory {str(self.parent)!r} is not writable"), where=self.given,
+                             hint="check its permissions, or write the output elsewhere")
+        if self.tree:
+            self.recheck()
+        elif self.path.is_dir():
+            raise InputError(self._named("output path is a directory"), where=self.given, hint="give a file name")
+
+    def recheck(self) -> None:
+        """An existing tree target: refused unless its guard accepts it (again at the commit: it may have changed)."""
+        if not self.tree or not os.path.lexists(self.path):
+            return
+        if self.guard is None or self.path.is_symlink():
+            raise InputError(self._named("output exists already"), where=self.given,
+                             hint="remove it or choose another name")
+        self.guard(self.path)
+
+    def write_stream(self) -> None:
+        assert self.data is not None
+        if is_stdio(self.given):
+            out = sys.stdout
+            if out is None or getattr(out, "closed", False):
+                raise InputError("stdout is closed", where="-", hint="give -o FILE, or redirect stdout to a file or a pipe")
+            _write_stdout(out, self.data)
+            return
+        try:
+            f = open(self.path, "wb")
+        except OSError as exc:
+            raise InputError(f"cannot write output ({exc.strerror or exc})", where=str(self.path),
+                             hint="check the path and permissions") from None
+        with f, _checked_stream(f, str(self.path)) as g:
+            g.write(self.data)
+
+    def rename(self) -> None:
+        assert self.tmp is not None
+        try:
+            if self.tree and self.path.is_dir() and not self.path.is_symlink():
+                aside = Path(tempfile.mkdtemp(prefix=temp_prefix(self.path), suffix=".tmp", dir=self.parent))
+                os.replace(self.path, aside / self.path.name)  # a folder cannot be renamed over a folder
+                os.replace(self.tmp, self.path)
+                shutil.rmtree(aside, ignore_errors=True)
+            else:
+                os.replace(self.tmp, self.path)
+        except OSError as exc:
+            raise InputError(f"cannot replace the output ({exc.strerror or exc})", where=str(self.path),
+                             hint="check the permissions of its folder") from None
+        self.tmp = None
+
+    def clean(self) -> None:
+        with contextlib.suppress(OSError):
+            if self.holder is not None:
+                shutil.rmtree(self.holder, ignore_errors=True)
+            elif self.tmp is not None and os.path.lexists(self.tmp):
+                os.unlink(self.tmp)
+        self.tmp = self.holder = None

@@ -136,7 +136,9 @@ def _open_writer(path: Path, kind: str):
 
 @contextlib.contextmanager
 def _atomic_bag_path(dst: Path, kind: str, overwrite: bool) -> Iterator[Path]:
-    """Yield a temporary path beside ``dst``; rename it to ``dst`` on success."""
+    """Yield a temporary path beside ``dst``; rename it to ``dst`` on success.  What the bag libraries raise
+    while writing (a full disk, ``ulimit -f``: OSError, sqlite's "disk I/O error") is InputError (exit 3) on
+    ``dst``; the temporary is removed."""
     dst = Path(dst)
     parent = dst.parent if str(dst.parent) else Path(".")
     if not parent.is_dir():
@@ -164,8 +166,29 @@ def _atomic_bag_path(dst: Path, kind: str, overwrite: bool) -> Iterator[Path]:
             else:
                 dst.unlink()
         os.replace(tmp, dst)
+    except Exception as exc:  # noqa: BLE001 - re-raised unless it is a write failure of the bag libraries
+        err = _write_error(exc, dst)
+        if err is None:
+            raise
+        raise err from None
     finally:
         shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def _write_error(exc: BaseException, dst: Path) -> "InputError | None":
+    """The InputError for a failed write of bag ``dst`` (OSError, or an error of rosbags / sqlite3), else None."""
+    from ..errors import IbvsplanError, is_out_of_memory
+
+    if isinstance(exc, IbvsplanError) or is_out_of_memory(exc):
+        return None
+    if isinstance(exc, OSError):
+        why = exc.strerror or str(exc)
+    elif exc.__class__.__module__.split(".")[0] in ("rosbags", "sqlite3", "apsw"):
+        why = " ".join(str(exc).split())[:160] or exc.__class__.__name__
+    else:
+        return None
+    return InputError(f"cannot write the bag ({why})", where=str(dst),
+                      hint="check the free space, the file size limit (ulimit -f) and the permissions")
 
 
 class BagWriter:
@@ -197,15 +220,23 @@ class BagWriter:
     def __enter__(self) -> "BagWriter":
         self._ctx = _atomic_bag_path(self.path, self.kind, self.overwrite)
         tmp = self._ctx.__enter__()
-        self._writer = _open_writer(tmp, self.kind)
-        self._writer.open()
+        try:
+            self._writer = _open_writer(tmp, self.kind)
+            self._writer.open()
+        except BaseException as exc:  # the temporary goes; a write failure becomes InputError on the bag
+            self._ctx.__exit__(type(exc), exc, exc.__traceback__)
+            raise
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
-            self._writer.close()
-        finally:
-            self._ctx.__exit__(exc_type, exc, tb)
+            self._writer.close()  # rosbags writes its index (ROS1), summary (mcap) or commits (sqlite3) here
+        except BaseException as close_exc:
+            if exc is None:  # a bag that could not be closed is not renamed into place
+                exc_type, exc, tb = type(close_exc), close_exc, close_exc.__traceback__
+                self._ctx.__exit__(exc_type, exc, tb)
+                raise
+        self._ctx.__exit__(exc_type, exc, tb)
 
     # -- low level -------------------------------------------------------------------------
     def connection(self, topic: str, msgtype: str, **kw: Any):

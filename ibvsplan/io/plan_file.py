@@ -35,7 +35,7 @@ from ..types import FOV, Margins, Plan
 from .atomic import is_stdio, write_text_atomic
 from .yamlio import dump_yaml, load_yaml_file
 
-__all__ = ["write_plan", "read_plan", "read_plan_metadata", "plan_to_csv", "plan_to_yaml", "plan_to_yaml_dict", "plan_format", "FORMAT_VERSION"]
+__all__ = ["write_plan", "plan_text", "read_plan", "read_plan_metadata", "plan_to_csv", "plan_to_yaml", "plan_to_yaml_dict", "plan_format", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
 #: plans in ibvsplan's own layout are parsed directly (linear time) up to this size
@@ -217,12 +217,12 @@ def write_plan(plan: Plan, path: "str | os.PathLike[str]", K: np.ndarray | None 
 
     ``K`` (optional intrinsics, metadata only) is stored in the YAML when given (or when ``plan.info['K']`` is set).
     """
-    fmt = plan_format(path)
-    if fmt == "csv":
-        text = plan_to_csv(plan)
-    else:
-        text = plan_to_yaml(plan, K)
-    write_text_atomic(path, text)
+    write_text_atomic(path, plan_text(plan, path, K))
+
+
+def plan_text(plan: Plan, path: "str | os.PathLike[str]", K: np.ndarray | None = None) -> str:
+    """The text :func:`write_plan` writes to ``path``: CSV or YAML by its suffix (``-`` = CSV)."""
+    return plan_to_csv(plan) if plan_format(path) == "csv" else plan_to_yaml(plan, K)
 
 
 def _plan_from_yaml(d: Any, where: str) -> Plan:
