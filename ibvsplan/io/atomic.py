@@ -243,25 +243,28 @@ class OutputSet:
     >>> outs = OutputSet()                                      # doctest: +SKIP
     >>> outs.add("plan.csv", "-o"); outs.add("plan.bag", "--write-bag", tree=True, guard=vet)   # before the work
     >>> with outs:                                              # an error in the block removes every temporary
-    ...     outs.put_text("plan.csv", text)                     # written to a temporary beside its target now
-    ...     outs.put_tree("plan.bag", lambda tmp: write_bag(tmp))   # a writer that makes a file or a folder at tmp
+    ...     outs.put_text("plan.csv", text)                     # kept in memory until the commit
+    ...     outs.put_tree("plan.bag", lambda tmp: write_bag(tmp))   # a writer makes a file or a folder at tmp now
     ...     outs.commit()                                       # every target replaced, in the order added
 
     :meth:`add` checks a target without touching it: the parent folder exists and is writable, no two targets
     name one file, a file target is not a folder, and a *tree* target (a bag: a file or a folder a writer makes)
     that exists already is refused unless its ``guard`` accepts it (``guard(path)`` raises to refuse; no guard:
-    an existing tree is always refused).  An existing regular file at a file target is replaced (as ``cp`` and
-    every ``-o`` do).  ``-`` (stdout) and a target that is a device or a FIFO (``/dev/null``) are written
+    an existing tree is always refused).
+    An existing regular file at a file target is replaced (as ``cp`` and every ``-o`` do); a symbolic link is
+    written through.  ``-`` (stdout) and a target that is a device or a FIFO (``/dev/null``) are written
     directly, at the commit.
 
-    :meth:`commit`, with SIGTERM and Ctrl-C held until it ends (``ibvsplan._signals.held`` in the CLI process,
-    SIGTERM blocked in a worker): the guards once more, then stdout and the devices, then one ``os.replace``
-    per target in the order the targets were added (a folder replaced by a folder: the old one is moved aside
-    to a hidden temporary first, removed after).  What "together" guarantees: nothing is replaced unless every
-    output was written completely; a failure before the commit changes none of the targets; each rename is
-    atomic; a crash in the commit itself (SIGKILL, power loss), between two renames, can leave the targets
-    renamed so far new and the others old, plus hidden temporaries that the next write of the same target
-    removes (:func:`remove_stale_temps`).
+    :meth:`commit`: the file targets' temporaries (beside their targets, ``.NAME.PID.XXXXXXXX.tmp``) written and
+    synced, then stdout and the devices; then, with SIGTERM and Ctrl-C held until it ends
+    (``ibvsplan._signals.held`` in the CLI process, SIGTERM blocked in a batch worker), the guards once more and
+    one ``os.replace`` per target in the order the targets were added (a folder replaced by a folder: the old
+    one is moved aside to a hidden temporary first, removed after).  What "together" guarantees: nothing is
+    replaced unless every output was written completely; an error or a signal before the renames changes none
+    of the targets (stdout excepted: what it received is gone); each rename is atomic; a crash during the
+    renames themselves (SIGKILL, power loss: microseconds per target) can leave the targets renamed so far new
+    and the others old, and hidden temporaries that the next write of the same target removes
+    (:func:`remove_stale_temps`).
     """
 
     def __init__(self) -> None:
@@ -286,28 +289,9 @@ class OutputSet:
         self.put_bytes(path, text.encode("utf-8"))
 
     def put_bytes(self, path: "str | os.PathLike[str]", data: bytes) -> None:
-        """Stage ``data`` for the file target ``path``: written (and synced) to a temporary beside it now, or kept
-        in memory for stdout and devices."""
-        t = self._target(path)
-        if t.stream:
-            t.data = bytes(data)
-            return
-        remove_stale_temps(t.path)
-        try:
-            fd, tmp = tempfile.mkstemp(prefix=temp_prefix(t.path), suffix=".tmp", dir=t.parent)
-        except OSError as exc:
-            raise InputError(f"cannot write output ({exc.strerror or exc})", where=str(t.path),
-                             hint="check the directory exists and is writable") from None
-        t.tmp = Path(tmp)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-                f.flush()
-                os.fsync(f.fileno())
-            os.chmod(tmp, 0o644)
-        except OSError as exc:
-            raise InputError(f"cannot write output ({exc.strerror or exc})", where=str(t.path),
-                             hint="check free space and permissions") from None
+        """Stage ``data`` for the file target ``path`` (kept in memory: written to its temporary at the commit, so that
+        a process killed before the commit leaves no temporary behind)."""
+        self._target(path).data = bytes(data)
 
     def put_tree(self, path: "str | os.PathLike[str]", write: "Callable[[Path], T]") -> T:
         """Stage what ``write(tmp)`` makes at ``tmp`` (a file or a folder, named like the target, in a hidden
@@ -332,34 +316,43 @@ class OutputSet:
 
     # -- the end ----------------------------------------------------------------------------------------------
     def commit(self) -> None:
-        """Replace every target with what was staged for it (class doc).  Every target must have been staged."""
+        """Replace every target with what was staged for it (class doc).  Every target must have been staged.
+
+        First the file targets' temporaries are written and synced and stdout and the devices written (a SIGTERM or
+        an error here leaves every target as it was, but for what stdout received); then, with SIGTERM and Ctrl-C
+        held (short: no writes, no waits), the guards once more and the renames."""
         import signal
 
         missing = [str(t.path) for t in self._targets.values() if not t.staged]
         if missing:
             raise RuntimeError(f"outputs not staged: {', '.join(missing)}")
-        mask = getattr(signal, "pthread_sigmask", None)
-        with held():
-            old = mask(signal.SIG_BLOCK, {signal.SIGTERM}) if mask else None
-            try:
-                for t in self._targets.values():
-                    t.recheck()
-                broken = None
-                for t in self._targets.values():
-                    if t.stream:
-                        try:
-                            t.write_stream()
-                        except BrokenPipeError as exc:  # `-o - | head`: the reader went away, not a failure
-                            broken = exc
-                for t in self._targets.values():
-                    if not t.stream:
-                        t.rename()
-                if broken is not None:
-                    raise broken
-            finally:
-                if mask:
-                    mask(signal.SIG_SETMASK, old)
-                self.discard()
+        try:
+            for t in self._targets.values():
+                if not t.stream and t.data is not None:
+                    t.write_temp()
+            broken = None
+            for t in self._targets.values():
+                if t.stream:
+                    try:
+                        t.write_stream()
+                    except BrokenPipeError as exc:  # `-o - | head`: the reader went away, not a failure
+                        broken = exc
+            mask = getattr(signal, "pthread_sigmask", None)
+            with held():  # in a batch worker (no handler raises there) SIGTERM is blocked instead
+                old = mask(signal.SIG_BLOCK, {signal.SIGTERM}) if mask else None
+                try:
+                    for t in self._targets.values():
+                        t.recheck()
+                    for t in self._targets.values():
+                        if not t.stream:
+                            t.rename()
+                finally:
+                    if mask:
+                        mask(signal.SIG_SETMASK, old)
+            if broken is not None:
+                raise broken
+        finally:
+            self.discard()
 
     def discard(self) -> None:
         """Remove every temporary (the targets are left as they are)."""
@@ -408,7 +401,26 @@ class _Target:
 
     @property
     def staged(self) -> bool:
-        return self.data is not None if self.stream else self.tmp is not None and os.path.lexists(self.tmp)
+        return self.data is not None or (self.tmp is not None and os.path.lexists(self.tmp))
+
+    def write_temp(self) -> None:
+        """The staged data into a synced temporary beside the target."""
+        remove_stale_temps(self.path)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=temp_prefix(self.path), suffix=".tmp", dir=self.parent)
+        except OSError as exc:
+            raise InputError(f"cannot write output ({exc.strerror or exc})", where=str(self.path),
+                             hint="check the directory exists and is writable") from None
+        self.tmp = Path(tmp)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(self.data)
+                f.flush()
+                os.fsync(f.fileno())
+            os.chmod(tmp, 0o644)
+        except OSError as exc:
+            raise InputError(f"cannot write output ({exc.strerror or exc})", where=str(self.path),
+                             hint="check free space and permissions") from None
 
     def same_as(self, other: "_Target") -> bool:
         if self.key == other.key:
