@@ -35,7 +35,7 @@ def summary_line(plan, label: str = "plan", output: str | None = None) -> str:
 
 @click.command("plan", cls=GroupedCommand, help_groups={
     INPUT: ("geometry_path",), PLANNING: ("algorithm", "samples", "margin", "duration", "select_point"),
-    OUTPUT: ("output", "normalized", "camera_path", "write_bag")})
+    OUTPUT: ("output", "normalized", "camera_path", "write_bag", "force")})
 @click.argument("inputs", nargs=-1, type=click.Path(allow_dash=False))
 @click.option("--geometry", "geometry_path", type=click.Path(dir_okay=False, allow_dash=True),
               help="Geometry YAML (p0, p1, Z0, Z1, G, g, image_size[, fov]); '-' = stdin.  "
@@ -66,12 +66,17 @@ def summary_line(plan, label: str = "plan", output: str | None = None) -> str:
 @click.option("--write-bag", "write_bag", type=click.Path(), default=None, metavar="BAG",
               help="Also write the plan into a new bag: trajectory_msgs/msg/JointTrajectory on /ibvsplan/trajectory "
                    "(joints <id>/u, <id>/v, <id>/Z with velocities and accelerations) and ibvsplan_msgs/msg/ImagePointPlan "
-                   "on /ibvsplan/plan.  *.bag = ROS1, *.mcap = ROS2 mcap, else a ROS2 sqlite3 bag folder.")
+                   "on /ibvsplan/plan.  *.bag = ROS1, *.mcap = ROS2 mcap, else a ROS2 sqlite3 bag folder.  An "
+                   "existing BAG is refused (see --force).")
+@click.option("--force", is_flag=True,
+              help="Replace an existing --write-bag BAG, if ibvsplan wrote it (it holds the ImagePointPlan topic, and "
+                   "its folder nothing but the bag's own files); anything else is never replaced.  All outputs are "
+                   "written to temporaries and renamed together once every one is complete.")
 @max_pixels_option
 @estimation_options
 @bag_options
 def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_point, output, normalized, camera_path,
-         write_bag, **input_opts):
+         write_bag, force, **input_opts):
     """Plan image-point paths from a geometry file, two images or a bag.
 
     Writes one row per point per sample (CSV) or the data plus metadata (YAML);
@@ -84,6 +89,7 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
       ibvsplan plan --geometry geometry.yaml --algorithm c --margin 100,100,100,50 -o plan.yaml
       ibvsplan plan --geometry geometry.yaml --duration 10 -o - | head
       ibvsplan plan --geometry geometry.yaml --duration 10 --normalized --camera-path cam.tum --write-bag plan.bag -o plan.csv
+      ibvsplan plan --geometry geometry.yaml --duration 10 --write-bag plan.bag --force -o plan.csv   # plan.bag replaced
       ibvsplan plan initial.png goal.png --camera camera_info.yaml -o plan.csv
       ibvsplan plan run.bag --topic /camera/image_raw --goal-time 12.5 -o plan.yaml
       ibvsplan plan initial.png goal.png --probe probe.png -o plan.csv      # no K: translation probe
@@ -107,7 +113,7 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
         plan_format(output)  # unknown suffix -> error before any work
         req = PlanRequest(algorithm=algorithm, samples=samples, margin=margin, duration=duration,
                           select_point=select_point, normalized=normalized, camera_path=camera_path,
-                          write_bag=write_bag, output=output, given=given)
+                          write_bag=write_bag, output=output, force=force, given=given)
         ins = (geometry_path, *inputs, *input_files(input_opts))
         for o in (req.output, req.camera_path, req.write_bag):
             check_output_not_input(o, *ins)

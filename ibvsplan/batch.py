@@ -225,7 +225,7 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
     """
     from .io.bags import is_bag
     from .options import PlanRequest, options_from_kwargs
-    from .outputs import PlanRecord, plan_outputs
+    from .outputs import PlanRecord, output_set, plan_outputs
     from .pipeline import geometry_from_inputs
 
     if not Path(bag).exists():
@@ -242,13 +242,14 @@ def process_bag(bag: str, out_dir: str, input_opts: dict, plan_opts: dict, write
                              hint="give bag files (.bag, .db3, .mcap), ROS2 bag folders, or folders of them "
                                   "(sub-folders of sub-folders are not searched: name them)")
         raise InputError("not a bag (ROS1 .bag, ROS2 folder, .db3 or .mcap)", where=bag)
-    # input_opts: the CLI's option names (EstimationOptions/FrameSelection.as_kwargs(): the options fingerprint is
-    # over them); parsed here into the bundles
-    geometry, report = geometry_from_inputs([bag], *options_from_kwargs(input_opts))
     outs = outputs_for(bag, out_dir, write_bag, camera_path)
     request = PlanRequest(**plan_opts, normalized=normalized, output=str(outs[0]),
                           camera_path=str(outs[-1]) if camera_path else None,
-                          write_bag=str(outs[2]) if write_bag else None)
+                          write_bag=str(outs[2]) if write_bag else None, force=True)  # its own outputs
+    output_set(request, also=(str(outs[1]),))  # checked before the work (a folder of the user's is never replaced)
+    # input_opts: the CLI's option names (EstimationOptions/FrameSelection.as_kwargs(): the options fingerprint is
+    # over them); parsed here into the bundles
+    geometry, report = geometry_from_inputs([bag], *options_from_kwargs(input_opts))
     # the estimation's warnings travel with the plan (`ibvsplan plan` prints them), and the options fingerprint lets
     # a later batch with other options redo this bag instead of skipping it; the YAML plan that holds it is written
     # last (outputs.plan_outputs: `also`)

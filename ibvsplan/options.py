@@ -383,7 +383,9 @@ class PlanRequest:
     ``ibvsplan.types.Margins`` or None (:data:`DEFAULT_MARGIN_PX` per side); ``duration``: seconds (a timed plan)
     or None; ``select_point``: algorithm b's point (index or id) or None.  Outputs: ``output`` (``*.csv``,
     ``*.yaml`` or ``-``), ``normalized`` (x, y columns), ``camera_path`` (TUM file), ``write_bag`` (bag path);
-    None = not written (``batch`` derives them per bag).  ``given``: the options given explicitly."""
+    None = not written (``batch`` derives them per bag).  ``force``: an existing ``write_bag`` that ibvsplan wrote
+    is replaced (``ibvsplan.outputs``; without it an existing bag is refused).  ``given``: the options given
+    explicitly."""
 
     algorithm: str = DEFAULT_ALGORITHM
     samples: int = DEFAULT_SAMPLES
@@ -394,6 +396,7 @@ class PlanRequest:
     camera_path: str | None = None
     write_bag: str | None = None
     output: str | None = None
+    force: bool = False
     given: frozenset = frozenset()
 
     def __post_init__(self) -> None:
@@ -407,6 +410,7 @@ class PlanRequest:
         set_("duration", _positive("--duration", self.duration))
         set_("select_point", None if self.select_point is None else str(self.select_point))
         set_("normalized", bool(self.normalized))
+        set_("force", bool(self.force))
         set_("given", frozenset(self.given))
 
     def planner_kwargs(self) -> dict[str, Any]:

@@ -4,7 +4,9 @@
 written here once:
 
 0. **Every output checked before the work** (:func:`output_set`): its folder exists and is writable, no two
-   outputs name one file, a plan file has a known suffix, a file output is not a folder.
+   outputs name one file, a plan file has a known suffix, a file output is not a folder, and an existing bag
+   at ``write_bag`` is refused unless ``request.force`` -- and even then unless it is a bag that ibvsplan
+   wrote (``ibvsplan.io.bag_writer.not_written_by_ibvsplan``: a folder holding anything else is never removed).
 1. **K first.**  ``--normalized`` and ``--camera-path`` need the camera intrinsics
    (:func:`ibvsplan.core.kinematics.known_K`): a geometry without them (or with the coarse guess only) fails
    before the planning.
@@ -34,10 +36,11 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .errors import InputError
 from .io.atomic import OutputSet
 from .options import PlanRequest
 from .types import Geometry, Plan
@@ -90,15 +93,29 @@ def output_set(request: PlanRequest, also: Sequence[str] = ()) -> OutputSet:
     if request.camera_path:
         outs.add(request.camera_path, "--camera-path")
     if request.write_bag:
-        outs.add(request.write_bag, "--write-bag", tree=True, guard=_replace_any)
+        outs.add(request.write_bag, "--write-bag", tree=True, guard=_bag_guard(request.force))
     for path in also:
         plan_format(path)
         outs.add(path, "-o")
     return outs
 
 
-def _replace_any(path: Path) -> None:
-    """An existing ``--write-bag`` path is replaced."""
+def _bag_guard(force: bool) -> Callable[[Path], None]:
+    """The check of an existing ``--write-bag`` path (rule 0): refused without ``force``, and with it unless
+    ibvsplan wrote it."""
+
+    def guard(path: Path) -> None:
+        if not force:
+            raise InputError("--write-bag: the bag exists already (a new bag is written)", where=str(path),
+                             hint="give --force to replace a bag that ibvsplan wrote, or choose another name")
+        from .io.bag_writer import not_written_by_ibvsplan
+
+        why = not_written_by_ibvsplan(path)
+        if why is not None:
+            raise InputError(f"--write-bag: not replaced, not a bag that ibvsplan wrote ({why})", where=str(path),
+                             hint="remove or rename it yourself, or choose another name")
+
+    return guard
 
 
 def plan_outputs(geometry: Geometry, request: PlanRequest, *, report: "EstimationReport | None" = None,

@@ -279,6 +279,31 @@ def test_batch_end_to_end_on_a_synthetic_bag(tmp_path):
     assert back["stamp_ns"] == T0 + DT and back["ids"] == plan.ids
 
 
+def test_batch_write_bag_never_removes_a_folder_of_the_users(tmp_path):
+    """`batch --write-bag` replaces its own DIR/N_plan bag on a rerun, but a folder of that name holding the user's
+    files is an error row for the bag, the folder untouched and the plan files not written (issue 20: the folder
+    was deleted)."""
+    from ibvsplan.synthetic_images import render_pair
+
+    pair = render_pair("two_plane", "general", size=(320, 240))
+    bag = write_image_bag(tmp_path / "synth", [pair.img0, pair.img1], kind="sqlite3")
+    out = tmp_path / "out"
+    res = B.run_batch([bag], out, plan_opts={"samples": 11}, write_bag=True)
+    assert res.rows[0]["status"] == "ok", res.rows
+    csv_path, yaml_path, bag_out = B.outputs_for(str(bag), out, write_bag=True)
+    assert bag_out.name == "synth_plan" and (bag_out / "metadata.yaml").is_file()
+    res = B.run_batch([bag], out, plan_opts={"samples": 11}, write_bag=True, force=True)  # its own bag: replaced
+    assert res.rows[0]["status"] == "ok", res.rows
+    (bag_out / "notes.txt").write_text("mine")
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    res = B.run_batch([bag], out, plan_opts={"samples": 11}, write_bag=True, force=True)
+    row = res.rows[0]
+    assert row["status"] == "error" and "not a bag that ibvsplan wrote (it holds other files: notes.txt)" in row["error"]
+    assert (bag_out / "notes.txt").read_text() == "mine"
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.name != "summary.csv"} == \
+        {k: v for k, v in before.items() if k != "summary.csv"}
+
+
 @pytest.mark.shared_data
 def test_batch_on_real_bags(shared_data, tmp_path):
     """The real pipeline over real bags: the generated ones plan, the odd Spot ones are reported, not fatal."""

@@ -53,7 +53,7 @@ def test_every_option_listed_once_under_a_heading(cmd):
 def test_plan_and_batch_headings_and_examples_first():
     plan = _sections(_help("plan"))
     assert plan[PLANNING] == ["-a", "-n", "--margin", "--duration", "--select-point"]
-    assert plan[OUTPUT] == ["-o", "--normalized", "--camera-path", "--write-bag"] and plan["Input options"] == ["--geometry", "--max-pixels"]
+    assert plan[OUTPUT] == ["-o", "--normalized", "--camera-path", "--write-bag", "--force"] and plan["Input options"] == ["--geometry", "--max-pixels"]
     assert list(plan)[:4] == ["Input options", PLANNING, OUTPUT, ESTIMATION]
     text = _help("batch")
     assert text.index("Example:") < text.index(PLANNING + ":")  # examples before the option table

@@ -447,6 +447,54 @@ CASES += [
 
 
 
+# issue 20: --write-bag never deletes or replaces what the user did not name as an output to replace
+def _user_folder(d: Path) -> None:
+    (d / "mydata" / "sub").mkdir(parents=True)
+    (d / "mydata" / "notes.txt").write_text("my notes")
+    (d / "mydata" / "sub" / "a.txt").write_text("a")
+
+
+def _our_bag_with_a_user_file(kit, d: Path) -> None:  # noqa: ANN001
+    from ibvsplan.io.bag_writer import write_plan_bag
+    from ibvsplan.io.plan_file import read_plan
+
+    write_plan_bag(read_plan(kit["dir"] / "plan.yaml"), d / "planbag")
+    (d / "planbag" / "extra.txt").write_text("mine")
+
+
+def _bag_target(*extra: str, setup=None, bag: str = "mydata"):  # noqa: ANN001, ANN202
+    def make(kit, d):  # noqa: ANN001, ANN202
+        _copy(kit, d, "g.yaml")
+        if setup is not None:
+            setup(kit, d)
+        return ["plan", "--geometry", "g.yaml", "--write-bag", bag, *extra, "-o", OUT]
+
+    return make
+
+
+CASES += [
+    ("write_bag_user_folder", _bag_target(setup=lambda kit, d: _user_folder(d)), 3,
+     "--write-bag: the bag exists already (a new bag is written) [mydata]; give --force"),
+    ("write_bag_user_folder_force", _bag_target("--force", setup=lambda kit, d: _user_folder(d)), 3,
+     "not replaced, not a bag that ibvsplan wrote (a folder without metadata.yaml) [mydata]"),
+    ("write_bag_recorded_ros2_folder", _bag_target(setup=lambda kit, d: write_image_bag(d / "rec", gray_frames(2), kind="sqlite3"),
+                                                   bag="rec"), 3, "the bag exists already"),
+    ("write_bag_recorded_ros2_folder_force", _bag_target("--force", bag="rec", setup=lambda kit, d: write_image_bag(
+        d / "rec", gray_frames(2), kind="sqlite3")), 3, "(it has no ibvsplan_msgs/msg/ImagePointPlan topic) [rec]"),
+    ("write_bag_recorded_ros1_file", _bag_target(setup=lambda kit, d: _copy(kit, d, "run.bag"), bag="run.bag"), 3,
+     "the bag exists already"),
+    ("write_bag_recorded_ros1_file_force", _bag_target("--force", setup=lambda kit, d: _copy(kit, d, "run.bag"),
+                                                       bag="run.bag"), 3, "(it has no ibvsplan_msgs/msg/ImagePointPlan topic)"),
+    ("write_bag_our_folder_with_a_user_file_force", _bag_target("--force", setup=_our_bag_with_a_user_file, bag="planbag"),
+     3, "(it holds other files: extra.txt) [planbag]"),
+    ("write_bag_current_folder", _bag_target(bag="."), 3, "--write-bag: output names an existing folder ('.')"),
+    ("write_bag_current_folder_force", _bag_target("--force", bag="."), 3, "--write-bag: output names an existing folder"),
+    ("write_bag_parent_folder_force", _bag_target("--force", setup=lambda kit, d: (d / "sub").mkdir(), bag="sub/.."), 3,
+     "--write-bag: output names an existing folder ('sub/..')"),
+]
+
+
+
 # cases that succeed (exit 0) and must not print any library noise either
 OK_CASES = [
     ("G_times_1e-6", lambda kit, d: _geom_kit(G=(np.asarray(kit["geom_dict"]["G"]) * 1e-6).tolist())(kit, d)),
@@ -835,6 +883,24 @@ def test_a_read_only_camera_path_keeps_the_plan(kit):
         assert sorted(p.name for p in (d / "out").iterdir()) == ["out.csv"] and not list((d / "ro").iterdir())
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.mark.parametrize("bag", ["plan.bag", "plan.mcap", "plan_db3", "plan.db3"])
+def test_force_replaces_a_bag_that_ibvsplan_wrote(kit, tmp_path, bag):
+    """`--write-bag B --force` replaces B when ibvsplan wrote it (a plan bag of 101 samples -> one of 11); without
+    --force the earlier bag is refused and kept (issue 20)."""
+    from ibvsplan.io.bag_writer import read_plan_bag
+
+    _copy(kit, tmp_path, "g.yaml")
+    args = ["plan", "--geometry", "g.yaml", "--write-bag", bag]
+    assert invoke([*args, "-o", "a.csv"], tmp_path).exit_code == 0
+    assert len(read_plan_bag(tmp_path / bag)["tau"]) == 101
+    r = invoke([*args, "--samples", "11", "-o", "b.csv"], tmp_path)
+    assert r.exit_code == 3 and "the bag exists already" in r.stderr and not (tmp_path / "b.csv").exists()
+    r = invoke([*args, "--samples", "11", "--force", "-o", "b.csv"], tmp_path)
+    assert r.exit_code == 0, r.stderr
+    assert len(read_plan_bag(tmp_path / bag)["tau"]) == 11 and (tmp_path / "b.csv").is_file()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "temporaries left"
 
 
 @pytest.mark.parametrize("bag", ["plan.bag", "plan.mcap", "plan_db3"])

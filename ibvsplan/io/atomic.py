@@ -250,7 +250,7 @@ class OutputSet:
     :meth:`add` checks a target without touching it: the parent folder exists and is writable, no two targets
     name one file, a file target is not a folder, and a *tree* target (a bag: a file or a folder a writer makes)
     that exists already is refused unless its ``guard`` accepts it (``guard(path)`` raises to refuse; no guard:
-    an existing tree is always refused).
+    an existing tree is always refused; the current or a parent folder, ``.`` or ``..``, is always refused).
     An existing regular file at a file target is replaced (as ``cp`` and every ``-o`` do); a symbolic link is
     written through.  ``-`` (stdout) and a target that is a device or a FIFO (``/dev/null``) are written
     directly, at the commit.
@@ -452,6 +452,9 @@ class _Target:
         """An existing tree target: refused unless its guard accepts it (again at the commit: it may have changed)."""
         if not self.tree or not os.path.lexists(self.path):
             return
+        if self.path.name in ("", ".", ".."):  # the current or a parent folder: never a bag to replace
+            raise InputError(self._named(f"output names an existing folder ({self.given!r}), not a new one"),
+                             where=self.given, hint="give the bag a new name, e.g. plan.bag or plan_bag")
         if self.guard is None or self.path.is_symlink():
             raise InputError(self._named("output exists already"), where=self.given,
                              hint="remove it or choose another name")

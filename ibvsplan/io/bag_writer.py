@@ -67,6 +67,7 @@ __all__ = [
     "copy_bag_with_plan",
     "read_plan_bag",
     "read_trajectory_bag",
+    "not_written_by_ibvsplan",
     "trajectory_msg",
     "joint_names",
 ]
@@ -491,6 +492,56 @@ def copy_bag_with_plan(
                 w.trajectory(trajectory_topic, t_plan, plan)
             w.plan(topic, t_plan, plan)
     return Path(dst)
+
+
+def not_written_by_ibvsplan(path: "str | os.PathLike[str]") -> str | None:
+    """Why the existing ``path`` is not a bag that ibvsplan wrote (which a new plan bag may replace), or None.
+
+    The rule: a bag written by ibvsplan holds a connection of type :data:`PLAN_MSGTYPE` (only ibvsplan writes
+    that type: the plan bags of ``plan --write-bag`` and the copies of ``batch --write-bag`` have it); a ROS2
+    bag folder is judged by its ``metadata.yaml`` and must hold nothing but that file and the storage files it
+    lists (a folder with anything else in it is never removed); a bag file (``.bag``, ``.db3``, ``.mcap``) by
+    the connections a bag reader finds in it.
+    """
+    p = Path(path)
+    if p.is_symlink():
+        return "it is a symbolic link"
+    if p.is_dir():
+        return _folder_problem(p)
+    if not p.is_file():
+        return "it is not a regular file or a folder"
+    from ..errors import IbvsplanError
+    from .bags import open_bag
+
+    try:
+        with open_bag(p) as r:
+            types = {c.msgtype for c in r.connections}
+    except IbvsplanError as exc:
+        return f"it cannot be read as a bag: {exc.what}"
+    return None if PLAN_MSGTYPE in types else f"it has no {PLAN_MSGTYPE} topic"
+
+
+def _folder_problem(p: Path) -> str | None:
+    """:func:`not_written_by_ibvsplan` for a folder."""
+    from ..errors import IbvsplanError
+    from .yamlio import parse_yaml, read_text_file
+
+    meta = p / "metadata.yaml"
+    if not meta.is_file():
+        return "a folder without metadata.yaml"
+    try:
+        info = parse_yaml(read_text_file(meta, "bag metadata"), str(meta), "bag metadata", allow_aliases=False)
+        info = info["rosbag2_bagfile_information"]
+        files = {str(f) for f in info.get("relative_file_paths") or ()}
+        types = {t["topic_metadata"]["type"] for t in info.get("topics_with_message_count") or ()}
+    except (IbvsplanError, KeyError, TypeError) as exc:
+        return f"its metadata.yaml is not a ROS2 bag's ({exc.__class__.__name__})"
+    if PLAN_MSGTYPE not in types:
+        return f"it has no {PLAN_MSGTYPE} topic"
+    others = sorted(c.name for c in p.iterdir() if c.name != "metadata.yaml" and (c.name not in files or not c.is_file()))
+    if others:
+        return "it holds other files: " + ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+    return None
 
 
 def read_plan_bag(path: "str | os.PathLike[str]", topic: str = PLAN_TOPIC) -> dict[str, Any]:
