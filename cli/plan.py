@@ -53,8 +53,9 @@ def summary_line(plan, label: str = "plan", output: str | None = None) -> str:
                    "and the exact velocities du_dt, dv_dt, dZ_dt (px/s; of the written pixels).")
 @click.option("--select-point", default=None, metavar="I",
               help="Algorithm b: the point moved on a straight image line (index or id; default: nearest the centroid).")
-@click.option("--output", "-o", required=True, type=click.Path(dir_okay=False, allow_dash=True),
-              help="Output: *.csv, *.yaml, or - (CSV on stdout).")
+@click.option("--output", "-o", default=None, type=click.Path(dir_okay=False, allow_dash=True),
+              help="The plan: *.csv, *.yaml, or - (CSV on stdout).  Needed unless --camera-path or --write-bag "
+                   "names the output wanted.  An existing file is replaced.")
 @click.option("--normalized", is_flag=True,
               help="Also write normalised image coordinates x, y = K^-1 [u, v, 1] of the undistorted pixels "
                    "(ViSP's vpFeaturePoint x, y), and dx_dt, dy_dt with --duration.  Needs K (--camera, a bag's "
@@ -89,7 +90,7 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
       ibvsplan plan --geometry geometry.yaml --algorithm c --margin 100,100,100,50 -o plan.yaml
       ibvsplan plan --geometry geometry.yaml --duration 10 -o - | head
       ibvsplan plan --geometry geometry.yaml --duration 10 --normalized --camera-path cam.tum --write-bag plan.bag -o plan.csv
-      ibvsplan plan --geometry geometry.yaml --duration 10 --write-bag plan.bag --force -o plan.csv   # plan.bag replaced
+      ibvsplan plan --geometry geometry.yaml --duration 10 --write-bag plan.bag --force     # the bag only (no -o), replaced
       ibvsplan plan initial.png goal.png --camera camera_info.yaml -o plan.csv
       ibvsplan plan run.bag --topic /camera/image_raw --goal-time 12.5 -o plan.yaml
       ibvsplan plan initial.png goal.png --probe probe.png -o plan.csv      # no K: translation probe
@@ -110,7 +111,10 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
             raise click.UsageError("give --geometry FILE, or INPUTS (two images or one bag)")
         if geometry_path is not None:
             _refuse_input_options(ctx, input_opts)
-        plan_format(output)  # unknown suffix -> error before any work
+        if output is None and not camera_path and not write_bag:
+            raise click.UsageError("no output named: give -o FILE (the plan), --camera-path FILE or --write-bag BAG")
+        if output is not None:
+            plan_format(output)  # unknown suffix -> error before any work
         req = PlanRequest(algorithm=algorithm, samples=samples, margin=margin, duration=duration,
                           select_point=select_point, normalized=normalized, camera_path=camera_path,
                           write_bag=write_bag, output=output, force=force, given=given)

@@ -494,6 +494,13 @@ CASES += [
 ]
 
 
+# issue 20: -o is needed only when no other output is named
+CASES += [
+    ("no_output_named", lambda kit, d: (_copy(kit, d, "g.yaml"), ["plan", "--geometry", "g.yaml", "--duration", "5"])[1], 2,
+     "no output named: give -o FILE (the plan), --camera-path FILE or --write-bag BAG"),
+]
+
+
 
 # cases that succeed (exit 0) and must not print any library noise either
 OK_CASES = [
@@ -883,6 +890,19 @@ def test_a_read_only_camera_path_keeps_the_plan(kit):
         assert sorted(p.name for p in (d / "out").iterdir()) == ["out.csv"] and not list((d / "ro").iterdir())
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.mark.parametrize("extra,written", [(("--camera-path", "cam.tum"), ["cam.tum"]),
+                                           (("--write-bag", "plan.bag"), ["plan.bag"]),
+                                           (("--camera-path", "cam.tum", "--write-bag", "b"), ["b", "cam.tum"])])
+def test_the_plan_file_is_optional_when_another_output_is_named(kit, tmp_path, extra, written):
+    """`plan --geometry G --camera-path F` (or `--write-bag B`) without -o: exit 0, only the outputs named are
+    written, the summary line names the first (issue 20: -o was required, and -o /dev/null refused)."""
+    _copy(kit, tmp_path, "g.yaml")  # with K (the camera path needs it)
+    r = invoke(["plan", "--geometry", "g.yaml", *extra], tmp_path)
+    assert r.exit_code == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["g.yaml", *written])
+    assert r.stderr.splitlines()[-1].endswith(f" -> {extra[1]}"), r.stderr
 
 
 @pytest.mark.parametrize("bag", ["plan.bag", "plan.mcap", "plan_db3", "plan.db3"])
