@@ -69,6 +69,42 @@ def _animation(plan, path: str, fps: float, seconds: "float | None", **kw):  # n
     return anim
 
 
+def _output_set(out: "str | None", animate: "str | None", *inputs: "str | None"):  # noqa: ANN202
+    """The picture (-o) and the animation as one ``ibvsplan.io.atomic.OutputSet``, checked before the drawing."""
+    from ibvsplan.io.atomic import OutputSet
+
+    check_output_not_input(out, *inputs)
+    outs = OutputSet()
+    if out is not None:
+        outs.add(out, "-o")
+    if animate is not None:
+        outs.add(animate, "--animate")
+    return outs
+
+
+def _write_outputs(outs, label: str, plan, picture: tuple, animation: tuple, with_camera: bool) -> None:  # noqa: ANN001
+    """Write the picture ``(path, image)`` and the animation ``(path, Animation, fps)`` (each path None = not asked
+    for) through ``outs``: both new, or (when one fails) both as they were; then their summary lines."""
+    from ibvsplan.viz import animate as va
+    from ibvsplan.viz import figures as fg
+
+    (out, img), (path, anim, fps) = picture, animation
+    camera = "with" if with_camera else "without"
+    with outs:
+        if out is not None:
+            outs.put_bytes(out, fg.encode_png(img))
+        if anim is not None:
+            w = outs.put_written(path, lambda tmp: va.write_animation_file(tmp, anim.frames(), fps))
+        outs.commit()
+    if out is not None and out != "-":
+        info(f"{label}: {plan.algorithm} plan, {plan.T} samples x {plan.m} points, {camera} camera path -> {out} "
+             f"({img.shape[1]}x{img.shape[0]})")
+    if anim is not None:
+        codec = w.codec if w.codec != "MPEG-4 part 2" else "MPEG-4 part 2 (install the extra 'video' for H.264)"
+        info(f"{label}: animation, {w.frames} frames at {fps:g} fps ({w.frames / fps:.1f} s), {codec}, {camera} "
+             f"camera -> {path}")
+
+
 @click.command("render", cls=GroupedCommand, help_groups={
     INPUT: ("image_path", "geometry_path", "size_text", "margin", "zeta"), OUTPUT: ("output",),
     ANIMATION: ("animate", "fps", "seconds")})
@@ -152,7 +188,7 @@ def render(plan_path, output, image_path, geometry_path, size_text, margin, zeta
             geom = load_geometry(geometry_path)
             if size is None and image_path is None:
                 size = tuple(geom.image_size)
-        check_output_not_input(out, plan_path, image_path, geometry_path)
+        outs = _output_set(out, animate, plan_path, image_path, geometry_path)
         sibling = _sibling_plan_meta(plan_path) if fmt == "csv" else None
         plan = read_plan(plan_path)
         if sibling is not None and (sibling[1].get("samples"), sibling[1].get("points")) != (plan.T, plan.m):
@@ -222,18 +258,7 @@ def render(plan_path, output, image_path, geometry_path, size_text, margin, zeta
         anim = None
         if animate is not None:  # laid out and its size checked before anything is written
             anim = _animation(plan, animate, fps, seconds, K=K, X_obj_0=X0, units=units, background=background)
-        if out is not None:
-            img = fg.plan_figure(plan, K=K, background=background, X_obj_0=X0, units=units)
-            fg.save_png(out, img)
-            if out != "-":
-                info(f"{label}: {plan.algorithm} plan, {plan.T} samples x {plan.m} points, "
-                     f"{'with' if K is not None else 'without'} camera path -> {out} ({img.shape[1]}x{img.shape[0]})")
-        if anim is not None:
-            from ibvsplan.viz.animate import write_animation_file
-
-            w = write_animation_file(animate, anim.frames(), fps)
-            codec = w.codec if w.codec != "MPEG-4 part 2" else "MPEG-4 part 2 (install the extra 'video' for H.264)"
-            info(f"{label}: animation, {w.frames} frames at {fps:g} fps ({w.frames / fps:.1f} s), {codec}, "
-                 f"{'with' if K is not None else 'without'} camera -> {animate}")
+        picture = None if out is None else fg.plan_figure(plan, K=K, background=background, X_obj_0=X0, units=units)
+        _write_outputs(outs, label, plan, (out, picture), (animate, anim, fps), K is not None)
 
     run(work, label)

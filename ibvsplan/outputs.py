@@ -199,7 +199,7 @@ def _stage_bag(outs: OutputSet, out: Plan, target: str, stamp_ns: int | None, ba
     from .io import bag_writer
 
     if bag_copy_of is not None:
-        outs.put_tree(target, lambda tmp: bag_writer.copy_bag_with_plan(bag_copy_of, tmp, out, stamp_ns=stamp_ns))
+        outs.put_written(target, lambda tmp: bag_writer.copy_bag_with_plan(bag_copy_of, tmp, out, stamp_ns=stamp_ns))
     else:
         kind = bag_writer.bag_kind(target)  # of the target (an existing mcap folder stays mcap), not of the temporary
-        outs.put_tree(target, lambda tmp: bag_writer.write_plan_bag(out, tmp, kind=kind, stamp_ns=stamp_ns))
+        outs.put_written(target, lambda tmp: bag_writer.write_plan_bag(out, tmp, kind=kind, stamp_ns=stamp_ns))

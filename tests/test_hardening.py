@@ -1005,6 +1005,33 @@ def test_animation_past_the_file_size_limit_is_exit_3_and_keeps_the_old_file(kit
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["plan.yaml", "child.py", out])
 
 
+def test_render_picture_and_animation_are_renamed_together(kit, tmp_path, monkeypatch):
+    """`render -o x.png --animate x.mp4` whose video fails: exit 3 and the earlier x.png kept (issue 20: the new
+    picture was already in place when the video failed); with a video that works, both are new."""
+    from ibvsplan.errors import InputError
+    from ibvsplan.viz import animate
+
+    _copy(kit, tmp_path, "plan.yaml")
+    (tmp_path / "x.png").write_bytes(b"the earlier picture")
+    real = animate.write_animation_file
+
+    def failing(path, frames, fps=25.0, webp_quality=90):  # noqa: ANN001, ANN202
+        Path(path).write_bytes(b"half a video")
+        raise InputError("the encoder failed", where=str(path))
+
+    monkeypatch.setattr(animate, "write_animation_file", failing)
+    args = ["render", "plan.yaml", "-o", "x.png", "--animate", "x.avi", "--fps", "5", "--seconds", "1"]
+    r = invoke(args, tmp_path)
+    assert r.exit_code == 3 and r.stderr.splitlines() == ["error: render[plan.yaml]: the encoder failed [x.avi]"], r.stderr
+    assert (tmp_path / "x.png").read_bytes() == b"the earlier picture"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.yaml", "x.png"]
+    monkeypatch.setattr(animate, "write_animation_file", real)
+    r = invoke(args, tmp_path)
+    assert r.exit_code == 0, r.stderr
+    assert (tmp_path / "x.png").read_bytes().startswith(b"\x89PNG") and (tmp_path / "x.avi").stat().st_size > 1000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.yaml", "x.avi", "x.png"]
+
+
 def test_yaml_aliases_are_bounded_by_the_nodes_they_add():
     """Aliases are accepted (yaml.safe_dump writes them for shared lists) up to a bound on the nodes they add
     when expanded, counted on the parser's events before anything is built (issue 20)."""

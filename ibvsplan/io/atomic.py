@@ -244,7 +244,7 @@ class OutputSet:
     >>> outs.add("plan.csv", "-o"); outs.add("plan.bag", "--write-bag", tree=True, guard=vet)   # before the work
     >>> with outs:                                              # an error in the block removes every temporary
     ...     outs.put_text("plan.csv", text)                     # kept in memory until the commit
-    ...     outs.put_tree("plan.bag", lambda tmp: write_bag(tmp))   # a writer makes a file or a folder at tmp now
+    ...     outs.put_written("plan.bag", lambda tmp: write_bag(tmp))  # a writer makes a file or a folder at tmp now
     ...     outs.commit()                                       # every target replaced, in the order added
 
     :meth:`add` checks a target without touching it: the parent folder exists and is writable, no two targets
@@ -293,9 +293,10 @@ class OutputSet:
         a process killed before the commit leaves no temporary behind)."""
         self._target(path).data = bytes(data)
 
-    def put_tree(self, path: "str | os.PathLike[str]", write: "Callable[[Path], T]") -> T:
-        """Stage what ``write(tmp)`` makes at ``tmp`` (a file or a folder, named like the target, in a hidden
-        temporary folder beside it) for target ``path``; returns what ``write`` returns."""
+    def put_written(self, path: "str | os.PathLike[str]", write: "Callable[[Path], T]") -> T:
+        """Stage what ``write(tmp)`` makes at ``tmp`` now (named like the target, in a hidden temporary folder beside
+        it) for target ``path``: a bag (a file or a folder) for a tree target, a file that a writer of its own
+        writes (a video encoder) for a file target.  Returns what ``write`` returns."""
         t = self._target(path)
         if t.stream:
             raise InputError("output is not a file or a folder", where=str(t.path), hint="give a path in a folder")
