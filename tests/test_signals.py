@@ -357,3 +357,84 @@ def test_an_interrupt_a_library_turned_into_an_estimation_error_is_130(image_pai
     assert p.returncode == 130, (p.returncode, err)
     assert err.splitlines()[-1] == "error: plan[a.png b.png]: interrupted", err
     assert not (tmp_path / "o.csv").exists()
+
+
+# a real bag through the real per-bag flow; the SIGTERM lands at a chosen point of writing its outputs
+PAIR_CHILD = """
+import os, signal, sys, time
+from pathlib import Path
+sys.path.insert(0, {tests!r})
+from ibvsplan import _signals
+
+_signals.install()
+from _bagkit import write_image_bag
+from ibvsplan.batch import run_batch
+from ibvsplan.io import plan_file
+from ibvsplan.synthetic_images import render_pair
+
+pair = render_pair("two_plane", "general", size=(320, 240))
+Path("bags").mkdir()
+write_image_bag(Path("bags") / "a.bag", [pair.img0, pair.img1], K_=pair.K)
+run_batch(["bags"], "out", plan_opts={{"samples": 5}}, camera_path=True)  # the earlier outputs, complete
+
+fired = []
+
+def sigterm_here():
+    if fired:
+        return
+    fired.append(1)
+    before = _signals.delivered()
+    os.kill(os.getpid(), signal.SIGTERM)
+    t0 = time.monotonic()
+    while _signals.delivered() == before and time.monotonic() - t0 < 30:  # until our handler has run
+        time.sleep(0.001)
+
+if sys.argv[1] == "yaml_text":  # the YAML plan's text is being made: the CSV and the TUM file are done
+    real_yaml = plan_file.plan_to_yaml
+
+    def plan_to_yaml(*a, **k):
+        sigterm_here()
+        return real_yaml(*a, **k)
+
+    plan_file.plan_to_yaml = plan_to_yaml
+else:  # the CSV has just been renamed into place
+    real_replace = os.replace
+
+    def replace(src, dst, *a, **k):
+        real_replace(src, dst, *a, **k)
+        if str(dst).endswith("a.csv"):
+            sigterm_here()
+
+    os.replace = replace
+try:
+    run_batch(["bags"], "out", plan_opts={{"samples": 11}}, camera_path=True)
+    print("returned")
+except _signals.Terminated:
+    print("terminated")
+"""
+
+
+@pytest.mark.parametrize("point", ["yaml_text", "csv_renamed"])
+def test_a_cancelled_bag_leaves_its_outputs_all_new_or_all_old(tmp_path, point):
+    """`batch` cancelled by SIGTERM while it writes a bag's outputs (issue 20: in 2 of 14 trials a fresh CSV
+    without its YAML): the CSV, the YAML and the TUM file are either all the earlier run's (5 samples) or all the
+    new one's (11), and the summary says which; no temporary is left.  The signal lands while the YAML's text is
+    made (the CSV and the TUM file were written before it) and just after the CSV's rename."""
+    script = tmp_path / "child.py"
+    script.write_text(PAIR_CHILD.format(tests=str(Path(__file__).parent)))
+    r = subprocess.run([sys.executable, str(script), point], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.stdout.strip() == "terminated", (r.stdout, r.stderr)
+    out = tmp_path / "out"
+    from ibvsplan.io.plan_file import read_plan_metadata
+
+    csv_samples = len({ln.split(",")[0] for ln in (out / "a.csv").read_text().splitlines()[1:]})
+    tum_samples = len([ln for ln in (out / "a.tum").read_text().splitlines() if not ln.startswith("#")])
+    samples = {csv_samples, tum_samples, read_plan_metadata(out / "a.yaml")["samples"]}
+    assert samples in ({5}, {11}), samples
+    row = summary(tmp_path)["a.bag"]
+    if samples == {11}:
+        assert (row["status"], row["outputs"], row["error"]) == ("ok", "new", "completed during cancellation"), row
+    else:
+        assert (row["status"], row["outputs"]) == ("cancelled", "stale"), row
+    assert not [f for f in out.iterdir() if f.name.startswith(".")]
+    assert samples == ({5} if point == "yaml_text" else {11})  # before the renames: old; once they began: new
