@@ -3,8 +3,8 @@
 Per bag ``B`` (name ``N`` = the file or folder name without ``.bag``/``.db3``/``.mcap``):
 
 * work: ``ibvsplan.pipeline.geometry_from_inputs([B], *options_from_kwargs(input_opts))`` ->
-  ``ibvsplan.core.planner.plan(geometry, **plan_opts)`` ->
-  ``ibvsplan.io.plan_file.write_plan`` to ``DIR/N.csv`` and ``DIR/N.yaml`` (each atomic);
+  ``ibvsplan.outputs.plan_outputs`` (the planner, then ``DIR/N.csv`` and ``DIR/N.yaml``: all new or all old,
+  the one flow of ``ibvsplan plan``);
 * optionally (``write_bag``) a copy of the bag with the plan added on ``/ibvsplan/plan``
   (``DIR/N.plan.bag`` or ``DIR/N_plan/``; message type in :mod:`ibvsplan.io.bag_writer`);
 * skipped like make when all outputs exist, are newer than the bag (for a ROS2
