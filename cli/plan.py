@@ -35,7 +35,7 @@ def summary_line(plan, label: str = "plan", output: str | None = None) -> str:
 
 @click.command("plan", cls=GroupedCommand, help_groups={
     INPUT: ("geometry_path",), PLANNING: ("algorithm", "samples", "margin", "duration", "select_point"),
-    OUTPUT: ("output", "normalized", "camera_path", "write_bag")})
+    OUTPUT: ("output", "normalized", "camera_path", "write_bag", "force")})
 @click.argument("inputs", nargs=-1, type=click.Path(allow_dash=False))
 @click.option("--geometry", "geometry_path", type=click.Path(dir_okay=False, allow_dash=True),
               help="Geometry YAML (p0, p1, Z0, Z1, G, g, image_size[, fov]); '-' = stdin.  "
@@ -53,8 +53,9 @@ def summary_line(plan, label: str = "plan", output: str | None = None) -> str:
                    "and the exact velocities du_dt, dv_dt, dZ_dt (px/s; of the written pixels).")
 @click.option("--select-point", default=None, metavar="I",
               help="Algorithm b: the point moved on a straight image line (index or id; default: nearest the centroid).")
-@click.option("--output", "-o", required=True, type=click.Path(dir_okay=False, allow_dash=True),
-              help="Output: *.csv, *.yaml, or - (CSV on stdout).")
+@click.option("--output", "-o", default=None, type=click.Path(dir_okay=False, allow_dash=True),
+              help="The plan: *.csv, *.yaml, or - (CSV on stdout).  Needed unless --camera-path or --write-bag "
+                   "names the output wanted.  An existing file is replaced.")
 @click.option("--normalized", is_flag=True,
               help="Also write normalised image coordinates x, y = K^-1 [u, v, 1] of the undistorted pixels "
                    "(ViSP's vpFeaturePoint x, y), and dx_dt, dy_dt with --duration.  Needs K (--camera, a bag's "
@@ -66,12 +67,17 @@ def summary_line(plan, label: str = "plan", output: str | None = None) -> str:
 @click.option("--write-bag", "write_bag", type=click.Path(), default=None, metavar="BAG",
               help="Also write the plan into a new bag: trajectory_msgs/msg/JointTrajectory on /ibvsplan/trajectory "
                    "(joints <id>/u, <id>/v, <id>/Z with velocities and accelerations) and ibvsplan_msgs/msg/ImagePointPlan "
-                   "on /ibvsplan/plan.  *.bag = ROS1, *.mcap = ROS2 mcap, else a ROS2 sqlite3 bag folder.")
+                   "on /ibvsplan/plan.  *.bag = ROS1, *.mcap = ROS2 mcap, else a ROS2 sqlite3 bag folder.  An "
+                   "existing BAG is refused (see --force).")
+@click.option("--force", is_flag=True,
+              help="Replace an existing --write-bag BAG, if ibvsplan wrote it (it holds the ImagePointPlan topic, and "
+                   "its folder nothing but the bag's own files); anything else is never replaced.  All outputs are "
+                   "written to temporaries and renamed together once every one is complete.")
 @max_pixels_option
 @estimation_options
 @bag_options
 def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_point, output, normalized, camera_path,
-         write_bag, **input_opts):
+         write_bag, force, **input_opts):
     """Plan image-point paths from a geometry file, two images or a bag.
 
     Writes one row per point per sample (CSV) or the data plus metadata (YAML);
@@ -84,6 +90,7 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
       ibvsplan plan --geometry geometry.yaml --algorithm c --margin 100,100,100,50 -o plan.yaml
       ibvsplan plan --geometry geometry.yaml --duration 10 -o - | head
       ibvsplan plan --geometry geometry.yaml --duration 10 --normalized --camera-path cam.tum --write-bag plan.bag -o plan.csv
+      ibvsplan plan --geometry geometry.yaml --duration 10 --write-bag plan.bag --force     # the bag only (no -o), replaced
       ibvsplan plan initial.png goal.png --camera camera_info.yaml -o plan.csv
       ibvsplan plan run.bag --topic /camera/image_raw --goal-time 12.5 -o plan.yaml
       ibvsplan plan initial.png goal.png --probe probe.png -o plan.csv      # no K: translation probe
@@ -96,6 +103,7 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
 
     def work():
         from ibvsplan.io.plan_file import plan_format
+        from ibvsplan.outputs import needs_K, output_set, plan_outputs
 
         if geometry_path is not None and inputs:
             raise click.UsageError("give either --geometry FILE or INPUTS (two images or one bag), not both")
@@ -103,70 +111,50 @@ def plan(inputs, geometry_path, algorithm, samples, margin, duration, select_poi
             raise click.UsageError("give --geometry FILE, or INPUTS (two images or one bag)")
         if geometry_path is not None:
             _refuse_input_options(ctx, input_opts)
-        plan_format(output)  # unknown suffix -> error before any work
+        if output is None and not camera_path and not write_bag:
+            raise click.UsageError("no output named: give -o FILE (the plan), --camera-path FILE or --write-bag BAG")
+        if output is not None:
+            plan_format(output)  # unknown suffix -> error before any work
         req = PlanRequest(algorithm=algorithm, samples=samples, margin=margin, duration=duration,
                           select_point=select_point, normalized=normalized, camera_path=camera_path,
-                          write_bag=write_bag, output=output, given=given)
+                          write_bag=write_bag, output=output, force=force, given=given)
         ins = (geometry_path, *inputs, *input_files(input_opts))
         for o in (req.output, req.camera_path, req.write_bag):
             check_output_not_input(o, *ins)
-        _check_outputs(req.output, req.camera_path, req.write_bag)
+        output_set(req)  # every output checked before the work (ibvsplan.outputs, rule 0)
         est = estimation_bundle(ctx, input_opts)
-        need = "--normalized" if req.normalized else "--camera-path" if req.camera_path else None
+        need = needs_K(req)
         kfree = est.probe is not None or est.far_given
         if need and geometry_path is None and len(inputs) == 2 and kfree and est.camera is None and est.focal is None:
             # a calibration-free route on images without --camera/--focal has no K at all: refuse before the work
             from ibvsplan.core.kinematics import known_K
 
             known_K(None, need)  # no camera
-        report = None
-        if geometry_path is not None:
-            from ibvsplan.io.geometry_file import load_geometry
-
-            geom = load_geometry(geometry_path)
-        else:
-            from ibvsplan.pipeline import geometry_from_inputs
-
-            from .estimate import summary_line as estimate_summary
-
-            geom, report = geometry_from_inputs(list(inputs), est, frame_bundle(ctx, input_opts))
-            for w in report.warnings:
-                warn(w, label)
-            info(estimate_summary(report, label=f"{label}: estimate"))
-        K = None
-        if req.normalized or req.camera_path:
-            from ibvsplan.core.kinematics import known_K
-
-            K = known_K(geom, "--normalized" if req.normalized else "--camera-path")
-        from ibvsplan.core.planner import plan as make_plan
-        from ibvsplan.io.plan_file import write_plan
-
-        p = make_plan(geom, **req.planner_kwargs(), derivatives=2 if req.write_bag else 1)
-        if req.normalized:
-            from ibvsplan.core.kinematics import with_normalized
-
-            p = with_normalized(p, K)  # of the undistorted pixels, before any re-distortion below
-        from ibvsplan.pipeline import plan_to_output_pixels
-
-        # planned in undistorted pixels: written (and its clearance reported) in raw pixels unless asked otherwise
-        out = plan_to_output_pixels(p, geom)
-        write_plan(out, req.output)
-        if req.camera_path:
-            from ibvsplan.io.camera_path_file import write_camera_path
-
-            write_camera_path(p, req.camera_path, K)
-        if req.write_bag:
-            from ibvsplan.estimation.report import BagFrames
-            from ibvsplan.io.bag_writer import write_plan_bag
-
-            # the goal frame's time: the bag just estimated, or the one a geometry file was estimated from
-            frames = report.bag if report is not None else BagFrames.from_meta(geom.meta)
-            write_plan_bag(out, req.write_bag, stamp_ns=frames.goal_stamp_ns if frames else None, overwrite=True)
-        for w in out.warnings:
+        geom, report = _geometry(ctx, geometry_path, inputs, input_opts, est, label)
+        res = plan_outputs(geom, req, report=report)
+        for w in res.plan.warnings:
             warn(w, label)
-        info(summary_line(out, label, req.output))  # clearance in the pixels that are written
+        info(summary_line(res.plan, label, res.written[0]))  # clearance in the pixels that are written
 
     run(work, label)
+
+
+def _geometry(ctx: click.Context, geometry_path: str | None, inputs: tuple, input_opts: dict, est, label: str):  # noqa: ANN001
+    """(geometry, report): the geometry file loaded (report None), or the INPUTS estimated (warnings and the
+    estimate's summary line printed)."""
+    if geometry_path is not None:
+        from ibvsplan.io.geometry_file import load_geometry
+
+        return load_geometry(geometry_path), None
+    from ibvsplan.pipeline import geometry_from_inputs
+
+    from .estimate import summary_line as estimate_summary
+
+    geom, report = geometry_from_inputs(list(inputs), est, frame_bundle(ctx, input_opts))
+    for w in report.warnings:
+        warn(w, label)
+    info(estimate_summary(report, label=f"{label}: estimate"))
+    return geom, report
 
 
 def _refuse_input_options(ctx: click.Context, input_opts: dict) -> None:
@@ -178,22 +166,3 @@ def _refuse_input_options(ctx: click.Context, input_opts: dict) -> None:
         names = ", ".join("--" + n.replace("_", "-") for n in given)
         raise click.UsageError(f"{names}: estimation or bag option(s), for INPUTS (two images or one bag); a --geometry "
                                "FILE is estimated already: drop them, or give the INPUTS instead of --geometry")
-
-
-def _check_outputs(output: str, camera_path: str | None, write_bag: str | None) -> None:
-    """Fail before any work when an extra output cannot be written (one line, exit 3)."""
-    from pathlib import Path
-
-    from ibvsplan.errors import InputError
-
-    for what, path in (("-o", output), ("--camera-path", camera_path), ("--write-bag", write_bag)):
-        if not path or path == "-":
-            continue
-        parent = Path(path).parent
-        if not (parent if str(parent) else Path(".")).is_dir():
-            prefix = "" if what == "-o" else f"{what}: "  # -o: the wording of the writer's own check
-            raise InputError(f"{prefix}output directory {str(parent)!r} does not exist", where=path, hint="create it first")
-        if what == "-o":
-            continue
-        if path in (output,) or (camera_path and write_bag and camera_path == write_bag):
-            raise InputError(f"{what} names the same file as another output", where=path, hint="give each output its own name")

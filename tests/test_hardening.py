@@ -425,6 +425,82 @@ CASES += [
 ]
 
 
+# issue 20: a command that fails changes none of its outputs (an earlier out.csv stays as it was)
+def _old_output(*extra: str, setup=None):  # noqa: ANN001, ANN202
+    def make(kit, d):  # noqa: ANN001, ANN202
+        _copy(kit, d, "g.yaml")
+        (d / OUT).write_text("the earlier plan\n")
+        if setup is not None:
+            setup(d)
+        return ["plan", "--geometry", "g.yaml", *extra, "-o", OUT]
+
+    return make
+
+
+CASES += [
+    ("camera_path_full_disk_keeps_the_plan", _old_output("--camera-path", "/dev/full"), 3, "No space left on device"),
+    ("camera_path_is_a_folder_keeps_the_plan", _old_output("--camera-path", "cdir", setup=lambda d: (d / "cdir").mkdir()),
+     3, "--camera-path: output path is a directory [cdir]"),
+    ("camera_path_folder_missing_keeps_the_plan", _old_output("--camera-path", "no/cam.tum"), 3,
+     "--camera-path: output directory 'no' does not exist"),
+]
+
+
+
+# issue 20: --write-bag never deletes or replaces what the user did not name as an output to replace
+def _user_folder(d: Path) -> None:
+    (d / "mydata" / "sub").mkdir(parents=True)
+    (d / "mydata" / "notes.txt").write_text("my notes")
+    (d / "mydata" / "sub" / "a.txt").write_text("a")
+
+
+def _our_bag_with_a_user_file(kit, d: Path) -> None:  # noqa: ANN001
+    from ibvsplan.io.bag_writer import write_plan_bag
+    from ibvsplan.io.plan_file import read_plan
+
+    write_plan_bag(read_plan(kit["dir"] / "plan.yaml"), d / "planbag")
+    (d / "planbag" / "extra.txt").write_text("mine")
+
+
+def _bag_target(*extra: str, setup=None, bag: str = "mydata"):  # noqa: ANN001, ANN202
+    def make(kit, d):  # noqa: ANN001, ANN202
+        _copy(kit, d, "g.yaml")
+        if setup is not None:
+            setup(kit, d)
+        return ["plan", "--geometry", "g.yaml", "--write-bag", bag, *extra, "-o", OUT]
+
+    return make
+
+
+CASES += [
+    ("write_bag_user_folder", _bag_target(setup=lambda kit, d: _user_folder(d)), 3,
+     "--write-bag: the bag exists already (a new bag is written) [mydata]; give --force"),
+    ("write_bag_user_folder_force", _bag_target("--force", setup=lambda kit, d: _user_folder(d)), 3,
+     "not replaced, not a bag that ibvsplan wrote (a folder without metadata.yaml) [mydata]"),
+    ("write_bag_recorded_ros2_folder", _bag_target(setup=lambda kit, d: write_image_bag(d / "rec", gray_frames(2), kind="sqlite3"),
+                                                   bag="rec"), 3, "the bag exists already"),
+    ("write_bag_recorded_ros2_folder_force", _bag_target("--force", bag="rec", setup=lambda kit, d: write_image_bag(
+        d / "rec", gray_frames(2), kind="sqlite3")), 3, "(it has no ibvsplan_msgs/msg/ImagePointPlan topic) [rec]"),
+    ("write_bag_recorded_ros1_file", _bag_target(setup=lambda kit, d: _copy(kit, d, "run.bag"), bag="run.bag"), 3,
+     "the bag exists already"),
+    ("write_bag_recorded_ros1_file_force", _bag_target("--force", setup=lambda kit, d: _copy(kit, d, "run.bag"),
+                                                       bag="run.bag"), 3, "(it has no ibvsplan_msgs/msg/ImagePointPlan topic)"),
+    ("write_bag_our_folder_with_a_user_file_force", _bag_target("--force", setup=_our_bag_with_a_user_file, bag="planbag"),
+     3, "(it holds other files: extra.txt) [planbag]"),
+    ("write_bag_current_folder", _bag_target(bag="."), 3, "--write-bag: output names an existing folder ('.')"),
+    ("write_bag_current_folder_force", _bag_target("--force", bag="."), 3, "--write-bag: output names an existing folder"),
+    ("write_bag_parent_folder_force", _bag_target("--force", setup=lambda kit, d: (d / "sub").mkdir(), bag="sub/.."), 3,
+     "--write-bag: output names an existing folder ('sub/..')"),
+]
+
+
+# issue 20: -o is needed only when no other output is named
+CASES += [
+    ("no_output_named", lambda kit, d: (_copy(kit, d, "g.yaml"), ["plan", "--geometry", "g.yaml", "--duration", "5"])[1], 2,
+     "no output named: give -o FILE (the plan), --camera-path FILE or --write-bag BAG"),
+]
+
+
 
 # cases that succeed (exit 0) and must not print any library noise either
 OK_CASES = [
@@ -777,13 +853,94 @@ def test_permission_denied_bag_is_an_input_error(kit):
         src = write_image_bag(d / "src_sqlite3", gray_frames(2), kind="sqlite3")
         shutil.copy(next(src.glob("*.db3")), d / "x.db3")
         os.chmod(d / "x.db3", 0)
+        (d / "out").mkdir()
+        os.chmod(d / "out", 0o777)  # the output can be written (outputs are checked before the work): the bag fails
         cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-m", "ibvsplan",
-               "plan", "x.db3", "-o", "never.csv"]  # d is not writable by nobody
+               "plan", "x.db3", "-o", "out/never.csv"]
         r = subprocess.run(cmd, cwd=d, capture_output=True, text=True, timeout=120)
         assert r.returncode == 3, r.stderr
         assert r.stderr.splitlines() == ["error: plan[x.db3]: cannot read bag (Permission denied) [x.db3]; check the file's permissions"]
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.mark.skipif(not _can_drop_to_nobody(), reason="needs root and setpriv to run a command as an unprivileged user")
+def test_a_read_only_camera_path_keeps_the_plan(kit):
+    """`--camera-path` in a folder the user may not write: exit 3 before the work, and `-o out.csv` (writable)
+    is not replaced (issue 20: a new out.csv was left behind)."""
+    import shutil
+    import tempfile
+
+    d = Path(tempfile.mkdtemp(prefix="ibvsplan-ro-"))
+    try:
+        os.chmod(d, 0o755)
+        _copy(kit, d, "g.yaml")
+        (d / "ro").mkdir(mode=0o555)
+        (d / "out").mkdir()
+        os.chmod(d / "out", 0o777)
+        (d / "out" / "out.csv").write_text("the earlier plan\n")
+        os.chmod(d / "out" / "out.csv", 0o666)
+        cmd = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-m", "ibvsplan",
+               "plan", "--geometry", "g.yaml", "--camera-path", "ro/cam.tum", "-o", "out/out.csv"]
+        r = subprocess.run(cmd, cwd=d, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 3, r.stderr
+        assert r.stderr.splitlines() == ["error: plan[g.yaml]: --camera-path: output directory 'ro' is not writable "
+                                         "[ro/cam.tum]; check its permissions, or write the output elsewhere"]
+        assert (d / "out" / "out.csv").read_text() == "the earlier plan\n"
+        assert sorted(p.name for p in (d / "out").iterdir()) == ["out.csv"] and not list((d / "ro").iterdir())
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.mark.parametrize("extra,written", [(("--camera-path", "cam.tum"), ["cam.tum"]),
+                                           (("--write-bag", "plan.bag"), ["plan.bag"]),
+                                           (("--camera-path", "cam.tum", "--write-bag", "b"), ["b", "cam.tum"])])
+def test_the_plan_file_is_optional_when_another_output_is_named(kit, tmp_path, extra, written):
+    """`plan --geometry G --camera-path F` (or `--write-bag B`) without -o: exit 0, only the outputs named are
+    written, the summary line names the first (issue 20: -o was required, and -o /dev/null refused)."""
+    _copy(kit, tmp_path, "g.yaml")  # with K (the camera path needs it)
+    r = invoke(["plan", "--geometry", "g.yaml", *extra], tmp_path)
+    assert r.exit_code == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["g.yaml", *written])
+    assert r.stderr.splitlines()[-1].endswith(f" -> {extra[1]}"), r.stderr
+
+
+@pytest.mark.parametrize("bag", ["plan.bag", "plan.mcap", "plan_db3", "plan.db3"])
+def test_force_replaces_a_bag_that_ibvsplan_wrote(kit, tmp_path, bag):
+    """`--write-bag B --force` replaces B when ibvsplan wrote it (a plan bag of 101 samples -> one of 11); without
+    --force the earlier bag is refused and kept (issue 20)."""
+    from ibvsplan.io.bag_writer import read_plan_bag
+
+    _copy(kit, tmp_path, "g.yaml")
+    args = ["plan", "--geometry", "g.yaml", "--write-bag", bag]
+    assert invoke([*args, "-o", "a.csv"], tmp_path).exit_code == 0
+    assert len(read_plan_bag(tmp_path / bag)["tau"]) == 101
+    r = invoke([*args, "--samples", "11", "-o", "b.csv"], tmp_path)
+    assert r.exit_code == 3 and "the bag exists already" in r.stderr and not (tmp_path / "b.csv").exists()
+    r = invoke([*args, "--samples", "11", "--force", "-o", "b.csv"], tmp_path)
+    assert r.exit_code == 0, r.stderr
+    assert len(read_plan_bag(tmp_path / bag)["tau"]) == 11 and (tmp_path / "b.csv").is_file()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "temporaries left"
+
+
+@pytest.mark.parametrize("bag", ["plan.bag", "plan.mcap", "plan_db3"])
+def test_write_bag_past_the_file_size_limit_keeps_every_output(kit, tmp_path, bag):
+    """`--write-bag` on a full disk (here `ulimit -f`, between the CSV's size and the bag's): exit 3 with the bag
+    as `[where]`, the earlier out.csv kept, no truncated bag and no temporary left (issue 20: out.csv replaced,
+    the error line without `[where]`, a truncated .bag/.mcap renamed into place, sqlite's `disk I/O error` exit 70)."""
+    _copy(kit, tmp_path, "g.yaml")
+    (tmp_path / OUT).write_text("the earlier plan\n")
+    args = ["plan", "--geometry", "g.yaml", "--write-bag", bag, "-o", OUT]
+    r = subprocess.run(["bash", "-c", 'ulimit -f 60; exec "$@"', "-", *PY, *args], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 3, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: plan[g.yaml]: cannot write the bag ("), lines
+    assert f"[{bag}]" in lines[0], lines
+    assert (tmp_path / OUT).read_text() == "the earlier plan\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["g.yaml", OUT])
+    ok = _run(args, tmp_path)  # the same command without the limit: both written (the CSV is below the limit)
+    assert ok.returncode == 0 and (tmp_path / OUT).stat().st_size < 60 * 1024, ok.stderr
 
 
 def test_simulate_out_file_is_refused_before_the_simulation(tmp_path, monkeypatch):
@@ -846,6 +1003,33 @@ def test_animation_past_the_file_size_limit_is_exit_3_and_keeps_the_old_file(kit
     assert "(File too large)" in lines[0] or "was cut short" in lines[0], lines
     assert (tmp_path / out).read_bytes() == b"the earlier file"
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["plan.yaml", "child.py", out])
+
+
+def test_render_picture_and_animation_are_renamed_together(kit, tmp_path, monkeypatch):
+    """`render -o x.png --animate x.mp4` whose video fails: exit 3 and the earlier x.png kept (issue 20: the new
+    picture was already in place when the video failed); with a video that works, both are new."""
+    from ibvsplan.errors import InputError
+    from ibvsplan.viz import animate
+
+    _copy(kit, tmp_path, "plan.yaml")
+    (tmp_path / "x.png").write_bytes(b"the earlier picture")
+    real = animate.write_animation_file
+
+    def failing(path, frames, fps=25.0, webp_quality=90):  # noqa: ANN001, ANN202
+        Path(path).write_bytes(b"half a video")
+        raise InputError("the encoder failed", where=str(path))
+
+    monkeypatch.setattr(animate, "write_animation_file", failing)
+    args = ["render", "plan.yaml", "-o", "x.png", "--animate", "x.avi", "--fps", "5", "--seconds", "1"]
+    r = invoke(args, tmp_path)
+    assert r.exit_code == 3 and r.stderr.splitlines() == ["error: render[plan.yaml]: the encoder failed [x.avi]"], r.stderr
+    assert (tmp_path / "x.png").read_bytes() == b"the earlier picture"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.yaml", "x.png"]
+    monkeypatch.setattr(animate, "write_animation_file", real)
+    r = invoke(args, tmp_path)
+    assert r.exit_code == 0, r.stderr
+    assert (tmp_path / "x.png").read_bytes().startswith(b"\x89PNG") and (tmp_path / "x.avi").stat().st_size > 1000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.yaml", "x.avi", "x.png"]
 
 
 def test_yaml_aliases_are_bounded_by_the_nodes_they_add():

@@ -67,6 +67,7 @@ __all__ = [
     "copy_bag_with_plan",
     "read_plan_bag",
     "read_trajectory_bag",
+    "not_written_by_ibvsplan",
     "trajectory_msg",
     "joint_names",
 ]
@@ -136,7 +137,9 @@ def _open_writer(path: Path, kind: str):
 
 @contextlib.contextmanager
 def _atomic_bag_path(dst: Path, kind: str, overwrite: bool) -> Iterator[Path]:
-    """Yield a temporary path beside ``dst``; rename it to ``dst`` on success."""
+    """Yield a temporary path beside ``dst``; rename it to ``dst`` on success.  What the bag libraries raise
+    while writing (a full disk, ``ulimit -f``: OSError, sqlite's "disk I/O error") is InputError (exit 3) on
+    ``dst``; the temporary is removed."""
     dst = Path(dst)
     parent = dst.parent if str(dst.parent) else Path(".")
     if not parent.is_dir():
@@ -164,8 +167,29 @@ def _atomic_bag_path(dst: Path, kind: str, overwrite: bool) -> Iterator[Path]:
             else:
                 dst.unlink()
         os.replace(tmp, dst)
+    except Exception as exc:  # noqa: BLE001 - re-raised unless it is a write failure of the bag libraries
+        err = _write_error(exc, dst)
+        if err is None:
+            raise
+        raise err from None
     finally:
         shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def _write_error(exc: BaseException, dst: Path) -> "InputError | None":
+    """The InputError for a failed write of bag ``dst`` (OSError, or an error of rosbags / sqlite3), else None."""
+    from ..errors import IbvsplanError, is_out_of_memory
+
+    if isinstance(exc, IbvsplanError) or is_out_of_memory(exc):
+        return None
+    if isinstance(exc, OSError):
+        why = exc.strerror or str(exc)
+    elif exc.__class__.__module__.split(".")[0] in ("rosbags", "sqlite3", "apsw"):
+        why = " ".join(str(exc).split())[:160] or exc.__class__.__name__
+    else:
+        return None
+    return InputError(f"cannot write the bag ({why})", where=str(dst),
+                      hint="check the free space, the file size limit (ulimit -f) and the permissions")
 
 
 class BagWriter:
@@ -197,15 +221,23 @@ class BagWriter:
     def __enter__(self) -> "BagWriter":
         self._ctx = _atomic_bag_path(self.path, self.kind, self.overwrite)
         tmp = self._ctx.__enter__()
-        self._writer = _open_writer(tmp, self.kind)
-        self._writer.open()
+        try:
+            self._writer = _open_writer(tmp, self.kind)
+            self._writer.open()
+        except BaseException as exc:  # the temporary goes; a write failure becomes InputError on the bag
+            self._ctx.__exit__(type(exc), exc, exc.__traceback__)
+            raise
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
-            self._writer.close()
-        finally:
-            self._ctx.__exit__(exc_type, exc, tb)
+            self._writer.close()  # rosbags writes its index (ROS1), summary (mcap) or commits (sqlite3) here
+        except BaseException as close_exc:
+            if exc is None:  # a bag that could not be closed is not renamed into place
+                exc_type, exc, tb = type(close_exc), close_exc, close_exc.__traceback__
+                self._ctx.__exit__(exc_type, exc, tb)
+                raise
+        self._ctx.__exit__(exc_type, exc, tb)
 
     # -- low level -------------------------------------------------------------------------
     def connection(self, topic: str, msgtype: str, **kw: Any):
@@ -460,6 +492,56 @@ def copy_bag_with_plan(
                 w.trajectory(trajectory_topic, t_plan, plan)
             w.plan(topic, t_plan, plan)
     return Path(dst)
+
+
+def not_written_by_ibvsplan(path: "str | os.PathLike[str]") -> str | None:
+    """Why the existing ``path`` is not a bag that ibvsplan wrote (which a new plan bag may replace), or None.
+
+    The rule: a bag written by ibvsplan holds a connection of type :data:`PLAN_MSGTYPE` (only ibvsplan writes
+    that type: the plan bags of ``plan --write-bag`` and the copies of ``batch --write-bag`` have it); a ROS2
+    bag folder is judged by its ``metadata.yaml`` and must hold nothing but that file and the storage files it
+    lists (a folder with anything else in it is never removed); a bag file (``.bag``, ``.db3``, ``.mcap``) by
+    the connections a bag reader finds in it.
+    """
+    p = Path(path)
+    if p.is_symlink():
+        return "it is a symbolic link"
+    if p.is_dir():
+        return _folder_problem(p)
+    if not p.is_file():
+        return "it is not a regular file or a folder"
+    from ..errors import IbvsplanError
+    from .bags import open_bag
+
+    try:
+        with open_bag(p) as r:
+            types = {c.msgtype for c in r.connections}
+    except IbvsplanError as exc:
+        return f"it cannot be read as a bag: {exc.what}"
+    return None if PLAN_MSGTYPE in types else f"it has no {PLAN_MSGTYPE} topic"
+
+
+def _folder_problem(p: Path) -> str | None:
+    """:func:`not_written_by_ibvsplan` for a folder."""
+    from ..errors import IbvsplanError
+    from .yamlio import parse_yaml, read_text_file
+
+    meta = p / "metadata.yaml"
+    if not meta.is_file():
+        return "a folder without metadata.yaml"
+    try:
+        info = parse_yaml(read_text_file(meta, "bag metadata"), str(meta), "bag metadata", allow_aliases=False)
+        info = info["rosbag2_bagfile_information"]
+        files = {str(f) for f in info.get("relative_file_paths") or ()}
+        types = {t["topic_metadata"]["type"] for t in info.get("topics_with_message_count") or ()}
+    except (IbvsplanError, KeyError, TypeError) as exc:
+        return f"its metadata.yaml is not a ROS2 bag's ({exc.__class__.__name__})"
+    if PLAN_MSGTYPE not in types:
+        return f"it has no {PLAN_MSGTYPE} topic"
+    others = sorted(c.name for c in p.iterdir() if c.name != "metadata.yaml" and (c.name not in files or not c.is_file()))
+    if others:
+        return "it holds other files: " + ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+    return None
 
 
 def read_plan_bag(path: "str | os.PathLike[str]", topic: str = PLAN_TOPIC) -> dict[str, Any]:
