@@ -34,7 +34,13 @@ class Correspondences:
     """Output contract of the correspondence stage: matched raw pixels ``p0_px`` (n, 2) in the initial image and
     ``p1_px`` (n, 2) in the goal image (finite), ``ids`` (n,) stable string ids, ``kind`` (detector name, ``matches``
     for user matches, the target spelling for targets), ``score`` (n,) descriptor distance ratio (lower is
-    better) or None, ``stats`` (counts for the report), ``exact`` (a known target: exact ids, no outliers)."""
+    better) or None, ``stats`` (counts for the report), ``exact`` (a known target: exact ids, no outliers).
+
+    A target also gives its geometry: ``target_xyz`` (n, 3) each corner in the frame of its rigid piece of the
+    target, in the piece's own unit (chessboard and ChArUco: the board plane z = 0, one square = 1; a marker:
+    its square of side 1 centred at 0, corners in cv2.aruco's clockwise order), and ``target_group`` (n,) int:
+    which piece (one for a board; one per marker, whose placement on the sheet is unknown).  None for natural
+    features and user matches.  ``estimation.target_pose`` uses them for the motion (PnP on each view)."""
 
     p0_px: np.ndarray
     p1_px: np.ndarray
@@ -43,6 +49,8 @@ class Correspondences:
     score: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
     exact: bool = False
+    target_xyz: np.ndarray | None = None
+    target_group: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen)
@@ -61,6 +69,15 @@ class Correspondences:
         set_("p0_px", p0)
         set_("p1_px", p1)
         set_("ids", ids)
+        if (self.target_xyz is None) != (self.target_group is None):
+            raise ValueError("target_xyz and target_group are given together")
+        if self.target_xyz is not None:
+            xyz = np.asarray(self.target_xyz, dtype=np.float64).reshape(-1, 3)
+            grp = np.asarray(self.target_group, dtype=np.int64).ravel()
+            if xyz.shape[0] != p0.shape[0] or grp.shape != (p0.shape[0],) or not np.all(np.isfinite(xyz)):
+                raise ValueError("target_xyz (n, 3) and target_group (n,) need one finite row per match")
+            set_("target_xyz", xyz)
+            set_("target_group", grp)
 
     @property
     def n(self) -> int:
@@ -71,7 +88,9 @@ class Correspondences:
         if idx.dtype == bool:
             idx = np.flatnonzero(idx)
         return Correspondences(self.p0_px[idx], self.p1_px[idx], [self.ids[i] for i in idx], self.kind,
-                               None if self.score is None else self.score[idx], dict(self.stats), self.exact)
+                               None if self.score is None else self.score[idx], dict(self.stats), self.exact,
+                               None if self.target_xyz is None else self.target_xyz[idx],
+                               None if self.target_group is None else self.target_group[idx])
 
 
 def _mask_for(img: np.ndarray, roi, mask) -> np.ndarray | None:

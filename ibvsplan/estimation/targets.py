@@ -2,11 +2,14 @@
 
 Spellings (``--features``): ``chessboard:COLSxROWS`` (inner corners, e.g. ``chessboard:9x6``),
 ``aruco:DICT_4X4_50`` (any ``cv2.aruco.DICT_*`` name, ``DICT_`` optional), ``apriltag:36h11``
-(``16h5``, ``25h9``, ``36h10``, ``36h11``).
+(``16h5``, ``25h9``, ``36h10``, ``36h11``), ``charuco:COLSxROWS:DICT`` (a ChArUco board of COLS x ROWS squares,
+e.g. ``charuco:5x7:DICT_4X4_50``; its marker ratio and pattern version are read from the markers: ``charuco``).
+``auto`` (``target_search``) finds any of these itself.
 
 Ids are stable: chessboard corner ``c<k>`` (row-major index in the initial image),
 marker corner ``m<marker id>.<corner 0..3>`` (corner order of cv2.aruco: clockwise from top-left
-of the marker).
+of the marker), ChArUco corner ``q<corner id>`` (OpenCV's numbering of the board).  Every target also gives its
+geometry (``Correspondences.target_xyz``, ``target_group``) for the pose of each view (``target_pose``).
 
 Chessboard orientation rule: a detector numbers the inner corners of each image on its own, and a corner
 grid looks the same after a half turn (and quarter turns for square grids), so the goal numbering is chosen
@@ -38,7 +41,8 @@ from ..errors import EstimationError, InputError
 from .features import Correspondences, _mask_for
 
 __all__ = ["parse_target", "target_correspondences", "detect_chessboard", "orient_chessboard", "square_colour_sign",
-           "detect_markers", "is_target_spec"]
+           "detect_markers", "is_target_spec", "chessboard_correspondences", "marker_correspondences",
+           "charuco_correspondences", "MARKER_XYZ"]
 
 APRILTAG_FAMILIES = ("16h5", "25h9", "36h10", "36h11")
 VOTE_PX = 8.0
@@ -89,12 +93,26 @@ def _feature_votes(img0, img1, Hs, board0, size_cr) -> list[int]:
 
 
 def is_target_spec(spec: str) -> bool:
-    return spec.split(":", 1)[0].lower() in ("chessboard", "aruco", "apriltag")
+    return spec.split(":", 1)[0].lower() in ("chessboard", "aruco", "apriltag", "charuco")
+
+
+def _aruco_dict(arg: str) -> int:
+    """cv2.aruco dictionary id of ``DICT_4X4_50`` (``DICT_`` optional); InputError for an unknown name."""
+    import cv2
+
+    name = arg.strip().upper() or "DICT_4X4_50"
+    if not name.startswith("DICT_"):
+        name = "DICT_" + name
+    if not hasattr(cv2.aruco, name):
+        names = sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_") and n == n.upper())
+        raise InputError(f"unknown ArUco dictionary {arg!r}", hint="one of " + ", ".join(names))
+    return getattr(cv2.aruco, name)
 
 
 def parse_target(spec: str) -> tuple[str, object]:
-    """``chessboard:9x6`` -> ("chessboard", (9, 6)); ``aruco:DICT_4X4_50`` -> ("aruco", cv2 dict id);
-    ``apriltag:36h11`` -> ("apriltag", cv2 dict id).  InputError on a bad spelling."""
+    """``chessboard:9x6`` -> ("chessboard", (9, 6, flip)); ``aruco:DICT_4X4_50`` -> ("aruco", cv2 dict id);
+    ``apriltag:36h11`` -> ("apriltag", cv2 dict id); ``charuco:5x7:DICT_4X4_50`` -> ("charuco", (5, 7, dict id)),
+    the board's squares (not inner corners, as OpenCV's CharucoBoard counts them).  InputError on a bad spelling."""
     import cv2
 
     kind, _, arg = spec.partition(":")
@@ -110,19 +128,23 @@ def parse_target(spec: str) -> tuple[str, object]:
                              hint=f"use --features chessboard:{cols}x{rows}; :flip is for boards with COLS + ROWS even, e.g. 8x6")
         return "chessboard", (cols, rows, flip)
     if kind == "aruco":
-        name = arg.strip().upper() or "DICT_4X4_50"
-        if not name.startswith("DICT_"):
-            name = "DICT_" + name
-        if not hasattr(cv2.aruco, name):
-            names = sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_") and n == n.upper())
-            raise InputError(f"unknown ArUco dictionary {arg!r}", hint="one of " + ", ".join(names))
-        return "aruco", getattr(cv2.aruco, name)
+        return "aruco", _aruco_dict(arg)
+    if kind == "charuco":
+        m = re.fullmatch(r"\s*(\d+)\s*[xX*]\s*(\d+)\s*:\s*([A-Za-z0-9_]+)\s*", arg)
+        if not m or int(m.group(1)) < 2 or int(m.group(2)) < 2:
+            raise InputError(f"bad ChArUco board {arg!r}", hint="give its squares and dictionary as COLSxROWS:DICT, "
+                                                                "e.g. --features charuco:5x7:DICT_4X4_50")
+        dname = m.group(3)
+        if dname.lower().replace("tag", "") in APRILTAG_FAMILIES:
+            dname = "DICT_APRILTAG_" + dname.lower().replace("tag", "")
+        return "charuco", (int(m.group(1)), int(m.group(2)), _aruco_dict(dname))
     if kind == "apriltag":
         fam = arg.strip().lower().replace("tag", "") or "36h11"
         if fam not in APRILTAG_FAMILIES:
             raise InputError(f"unknown AprilTag family {arg!r}", hint="one of " + ", ".join(APRILTAG_FAMILIES))
         return "apriltag", getattr(cv2.aruco, f"DICT_APRILTAG_{fam}")
-    raise InputError(f"unknown target {spec!r}", hint="use chessboard:COLSxROWS, aruco:DICT_4X4_50 or apriltag:36h11")
+    raise InputError(f"unknown target {spec!r}", hint="use chessboard:COLSxROWS, aruco:DICT_4X4_50, apriltag:36h11 or "
+                                                     "charuco:COLSxROWS:DICT")
 
 
 def _apply_roi(img, roi, mask):
@@ -295,6 +317,63 @@ def orient_chessboard(img0: np.ndarray, img1: np.ndarray, c0: np.ndarray, c1: np
                      "board_square_contrast": [round(col0[0], 1)] + [round(c[0], 1) for c in cols1], "warnings": warn}
 
 
+#: a marker's corners in its own frame (side 1, centred; cv2.aruco's clockwise order from the top-left, y up: the
+#: object points of cv2.SOLVEPNP_IPPE_SQUARE)
+MARKER_XYZ = np.array([[-0.5, 0.5, 0.0], [0.5, 0.5, 0.0], [0.5, -0.5, 0.0], [-0.5, -0.5, 0.0]])
+
+
+def chessboard_correspondences(img0: np.ndarray, img1: np.ndarray, c0: np.ndarray, c1: np.ndarray,
+                               size_cr: tuple[int, int], spec: str, flip: bool = False) -> Correspondences:
+    """Correspondences of a chessboard's inner corners ``c0``, ``c1`` (cols*rows, 2, row-major as detected) of
+    ``size_cr`` = (COLS, ROWS): the goal corners numbered like the initial ones (``orient_chessboard``), ids
+    ``c<k>``, the board geometry (corner k at column k % COLS, row k // COLS, square units) for the pose."""
+    cols, rows = size_cr
+    q1, stats = orient_chessboard(img0, img1, c0, c1, (cols, rows), flip)
+    k = np.arange(cols * rows)
+    xyz = np.stack([k % cols, k // cols, np.zeros(k.size)], axis=1).astype(np.float64)
+    return Correspondences(c0, q1, [f"c{i}" for i in k], spec, None,
+                           {"keypoints0": int(c0.shape[0]), "keypoints1": int(c1.shape[0]), "matches": int(c0.shape[0]), **stats},
+                           exact=True, target_xyz=xyz, target_group=np.zeros(k.size, np.int64))
+
+
+def marker_correspondences(m0: dict[int, np.ndarray], m1: dict[int, np.ndarray], spec: str) -> Correspondences:
+    """Correspondences of the markers seen in both views ({id: (4, 2) corners} each): ids ``m<id>.<corner>``, each
+    marker its own rigid piece (``MARKER_XYZ``: its placement on the sheet is unknown).  EstimationError when no
+    marker is in both."""
+    common = sorted(set(m0) & set(m1))
+    if not common:
+        raise EstimationError(
+            f"no {spec} marker seen in both images ({len(m0)} in the initial, {len(m1)} in the goal image)",
+            hint="check the dictionary/family name and that the markers are visible and large enough",
+        )
+    p0 = np.vstack([m0[i] for i in common])
+    p1 = np.vstack([m1[i] for i in common])
+    ids = [f"m{i}.{k}" for i in common for k in range(4)]
+    return Correspondences(p0, p1, ids, spec, None,
+                           {"keypoints0": 4 * len(m0), "keypoints1": 4 * len(m1), "matches": int(p0.shape[0]),
+                            "markers_common": [int(i) for i in common]}, exact=True,
+                           target_xyz=np.tile(MARKER_XYZ, (len(common), 1)), target_group=np.repeat(np.arange(len(common)), 4))
+
+
+def charuco_correspondences(img0: np.ndarray, img1: np.ndarray, m0: dict[int, np.ndarray], m1: dict[int, np.ndarray],
+                            layout, spec: str) -> Correspondences:
+    """Correspondences of a ChArUco board's chessboard corners seen in both views (ids ``q<corner id>``; the board
+    geometry, square units) from its markers ``m0``, ``m1`` and its ``layout`` (``charuco.CharucoLayout``).
+    EstimationError when fewer than 4 corners are in both."""
+    from .charuco import charuco_corners, corner_xyz
+
+    q0, q1 = charuco_corners(img0, layout, m0), charuco_corners(img1, layout, m1)
+    common = sorted(set(q0) & set(q1))
+    if len(common) < 4:
+        raise EstimationError(f"only {len(common)} ChArUco corners seen in both images ({len(q0)} in the initial, "
+                              f"{len(q1)} in the goal image)", hint="show more of the board in both views")
+    return Correspondences(np.array([q0[i] for i in common]), np.array([q1[i] for i in common]), [f"q{i}" for i in common],
+                           spec, None, {"keypoints0": len(q0), "keypoints1": len(q1), "matches": len(common),
+                                        "charuco": {"squares": [layout.cols, layout.rows], "marker_ratio": layout.ratio,
+                                                    "legacy_pattern": layout.legacy, "markers_common": len(set(m0) & set(m1))}},
+                           exact=True, target_xyz=corner_xyz(layout, common), target_group=np.zeros(len(common), np.int64))
+
+
 def target_correspondences(img0: np.ndarray, img1: np.ndarray, spec: str, roi0=None, roi1=None, mask0=None, mask1=None) -> Correspondences:
     """Exact correspondences from a known target seen in both images (EstimationError if not found)."""
     kind, arg = parse_target(spec)
@@ -308,21 +387,17 @@ def target_correspondences(img0: np.ndarray, img1: np.ndarray, spec: str, roi0=N
                     f"no {cols}x{rows} chessboard found in the {name} image",
                     hint="check the inner-corner count COLSxROWS (e.g. a board of 10x7 squares has 9x6 inner corners) and that the whole board is visible",
                 )
-        q1, stats = orient_chessboard(img0, img1, c0, c1, (cols, rows), flip)
-        return Correspondences(c0, q1, [f"c{k}" for k in range(cols * rows)], spec, None,
-                               {"keypoints0": int(c0.shape[0]), "keypoints1": int(c1.shape[0]), "matches": int(c0.shape[0]), **stats},
-                               exact=True)
-    m0 = detect_markers(img0, arg, roi0, mask0)  # type: ignore[arg-type]
-    m1 = detect_markers(img1, arg, roi1, mask1)  # type: ignore[arg-type]
-    common = sorted(set(m0) & set(m1))
-    if not common:
-        raise EstimationError(
-            f"no {spec} marker seen in both images ({len(m0)} in the initial, {len(m1)} in the goal image)",
-            hint="check the dictionary/family name and that the markers are visible and large enough",
-        )
-    p0 = np.vstack([m0[i] for i in common])
-    p1 = np.vstack([m1[i] for i in common])
-    ids = [f"m{i}.{k}" for i in common for k in range(4)]
-    return Correspondences(p0, p1, ids, spec, None,
-                           {"keypoints0": 4 * len(m0), "keypoints1": 4 * len(m1), "matches": int(p0.shape[0]),
-                            "markers_common": [int(i) for i in common]}, exact=True)
+        return chessboard_correspondences(img0, img1, c0, c1, (cols, rows), spec, flip)
+    if kind == "charuco":
+        from .charuco import infer_layout
+
+        cols, rows, dict_id = arg  # type: ignore[misc]
+        m0, m1 = detect_markers(img0, dict_id, roi0, mask0), detect_markers(img1, dict_id, roi1, mask1)
+        layout = infer_layout(dict_id, [m0, m1], (cols, rows))
+        if layout is None:
+            raise EstimationError(f"the {spec} markers do not fit a {cols}x{rows}-square ChArUco board in both images "
+                                  f"({len(m0)} markers in the initial, {len(m1)} in the goal image)",
+                                  hint="check the board size in squares (COLSxROWS) and the dictionary; at least "
+                                       "4 markers, not in one line, must be visible in each view")
+        return charuco_correspondences(img0, img1, m0, m1, layout, spec)
+    return marker_correspondences(detect_markers(img0, arg, roi0, mask0), detect_markers(img1, arg, roi1, mask1), spec)  # type: ignore[arg-type]
