@@ -5,7 +5,10 @@
 ``ids`` (n,), ``kind``, ``score`` (n,) descriptor distance ratio or None, ``stats``, ``exact``):
 
 * ``matches`` given (``--matches``): those pixels (checked to lie inside the images), kind ``matches``;
-* a target spelling (``chessboard:CxR``, ``aruco:DICT``, ``apriltag:FAMILY``): exact corner ids, ``exact=True``;
+* a target spelling (``chessboard:CxR``, ``aruco:DICT``, ``apriltag:FAMILY``, ``charuco:CxR:DICT``): exact corner ids,
+  ``exact=True``, and the target's geometry (``target_xyz``, ``target_group``);
+* ``auto``: a target found in both views (``target_search``: any chessboard, common marker dictionaries, ChArUco
+  boards), else SIFT; ``stats['auto']`` says which;
 * ``sift`` / ``orb``: ratio test + mutual check; matches that repeat another one (the same pixel in both
   images within ``DUPLICATE_PX``: SIFT returns one keypoint per dominant orientation) are dropped, so that
   every match counts once as evidence.
@@ -73,6 +76,10 @@ def find_correspondences(img0: np.ndarray, img1: np.ndarray, features: str = "si
     from .targets import is_target_spec, target_correspondences
 
     spec = str(features).strip()
+    if spec.lower() == "auto":
+        from .target_search import auto_correspondences
+
+        return auto_correspondences(img0, img1, roi0, roi1, mask0, mask1, timings=tm)
     if is_target_spec(spec):
         corr = target_correspondences(img0, img1, spec, roi0, roi1, mask0, mask1)
         tm["detect"] = tm.get("detect", 0.0) + time.perf_counter() - t0
@@ -80,6 +87,20 @@ def find_correspondences(img0: np.ndarray, img1: np.ndarray, features: str = "si
     from .features import match_features
 
     return drop_duplicates(match_features(img0, img1, spec.lower(), roi0, roi1, mask0, mask1, timings=tm))
+
+
+def _auto_for_three(img0, img1, img2, roi0, roi1, mask0, mask1, tm: dict) -> tuple[str, str]:
+    """``--features auto`` for three views: (spelling, what was found) of the target seen in the initial and goal
+    views when the probe view shows the same one, else SIFT."""
+    from .target_search import find_target
+
+    t0 = time.perf_counter()
+    t01 = find_target(img0, img1, roi0, roi1, mask0, mask1)
+    t02 = None if t01 is None else find_target(img0, img2, roi0, roi0, mask0, mask0)
+    tm["target_search"] = tm.get("target_search", 0.0) + time.perf_counter() - t0
+    if t01 is not None and t02 is not None and t02.kind == t01.kind:
+        return t01.kind, str(t01.stats["auto"])
+    return "sift", "sift"
 
 
 def find_tracks(img0: np.ndarray, img1: np.ndarray, img2: np.ndarray | None, features: str = "sift", matches=None,
@@ -118,7 +139,9 @@ def find_tracks(img0: np.ndarray, img1: np.ndarray, img2: np.ndarray | None, fea
         raise InputError("no probe image given", hint="give --probe PROBE (or --probe-index I for a bag)")
     from .targets import is_target_spec
 
-    spec = str(features).strip()
+    spec, auto = str(features).strip(), None
+    if spec.lower() == "auto":
+        spec, auto = _auto_for_three(img0, img1, img2, roi0, roi1, mask0, mask1, tm)
     if is_target_spec(spec):
         c01 = find_correspondences(img0, img1, spec, None, roi0, roi1, mask0, mask1, timings=tm)
         c02 = find_correspondences(img0, img2, spec, None, roi0, roi0, mask0, mask0, timings=tm)
@@ -135,6 +158,8 @@ def find_tracks(img0: np.ndarray, img1: np.ndarray, img2: np.ndarray | None, fea
     where = {i: k for k, i in enumerate(c01.ids)}
     corr = c01.subset(np.array([where[i] for i in ids], dtype=np.int64))
     corr.stats.update(matches_initial_goal=c01.n, matches_initial_probe=c02.n, tracks=corr.n)
+    if auto is not None:
+        corr.stats["auto"] = auto
     if "keypoints1" in c02.stats:
         corr.stats["keypoints_probe"] = int(c02.stats["keypoints1"])
     return corr, p2

@@ -12,7 +12,7 @@ __all__ = ["EstimationReport", "assemble_report"]
 
 @dataclass
 class EstimationReport:
-    features: str = "sift"
+    features: str = "sift"               # the --features spelling; auto: "auto -> what it found"
     keypoints: tuple[int, int] = (0, 0)
     matches: int = 0
     inliers: int = 0
@@ -93,12 +93,21 @@ def assemble_report(features: str, corr, cal, seg, model, ver, P0: np.ndarray, P
 
     cam = cal.camera
     rep = EstimationReport(features=features if corr.kind != "matches" else "matches-file")
+    auto = corr.stats.get("auto")
+    if auto is not None:  # --features auto: what it found (the explicit spelling is in the target record)
+        rep.features = f"auto -> {auto}"
     rep.keypoints = (int(corr.stats.get("keypoints0", corr.n)), int(corr.stats.get("keypoints1", corr.n)))
     rep.matches = corr.n
     if "board_orientation_rule" in corr.stats:
         rep.target = {k: corr.stats[k] for k in ("board_orientation_rule", "board_orientation_votes", "board_inplane_rotation_deg")}
     elif "markers_common" in corr.stats:
         rep.target = {"markers_common": corr.stats["markers_common"]}
+    elif "charuco" in corr.stats:
+        rep.target = dict(corr.stats["charuco"])
+    if auto is not None and corr.exact:
+        rep.target["features"] = corr.kind
+    if model.route == "target":  # the target's own pose: how well it fixes the rotation (estimation.target_pose)
+        rep.target.update({f"pose_{k}": v for k, v in model.checks.items()})
     rep.self_calibration = cal.self_calibration
     rep.focal_px = cam.fx
     rep.focal_source = cam.source
@@ -134,7 +143,7 @@ def assemble_report(features: str, corr, cal, seg, model, ver, P0: np.ndarray, P
         warnings.append(f"rotation angle {model.theta_deg:.1f} deg is near 180 deg: the interpolation of G is ill-conditioned")
     if not corr.exact and rep.inliers < FEW_INLIERS:
         tip = "a --roi, or a target (chessboard:COLSxROWS, aruco:DICT, apriltag:FAMILY)"
-        if features != "sift":
+        if features not in ("sift", "auto") and corr.kind != "sift":
             tip = "--features sift, " + tip
         warnings.append(f"only {rep.inliers} inliers: the estimate may be unreliable (try {tip})")
     if rep.spread < 0.05:
