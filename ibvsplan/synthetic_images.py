@@ -484,3 +484,142 @@ def render_static_camera_pair(translation_m: float = 0.0, noise: float = 2.0, si
     pair = SyntheticPair(n0, n1, K, None, cMo_0, cMo_1, z0, z1, "two_plane", "static")
     pair._planes = planes
     return pair
+
+
+# ---------------------------------------------------------------------- targets before a static background (issue 16)
+# A fixed camera sees a target (a chessboard, a marker sheet) moved before a cluttered background that does not move.
+# The ground truth is the target's motion relative to the camera, T_0_from_1 = cMo_0 inv(cMo_1) (as for a camera
+# moving before a fixed target).  Two generators:
+#
+# * ``paste_board_view``: the board region of a real image (its inner-corner grid known) pasted over a static
+#   background image, at the same pixels -- two views of a real calibration set (e.g. ViSP's, with their PnP poses)
+#   become a fixed-camera, moving-board pair with that set's ground truth;
+# * ``render_target_over_background``: a target rendered (ray-cast) at two known poses over a background image or a
+#   rendered textured backdrop.
+
+
+def _marker_sheet_texture(n: int, dict_name: str = "DICT_APRILTAG_36h11", grid: tuple[int, int] = (3, 2),
+                          first_id: int = 3) -> np.ndarray:
+    """A white sheet with ``grid`` (cols, rows) markers of ``dict_name`` (ids from ``first_id``), float32 n x n."""
+    import cv2
+
+    img = np.full((n, n), 235, np.uint8)
+    cols, rows = grid
+    pitch = n // (max(cols, rows) + 1)
+    side = int(0.72 * pitch)
+    x0, y0 = (n - cols * pitch) // 2, (n - rows * pitch) // 2
+    d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dict_name))
+    for r in range(rows):
+        for c in range(cols):
+            m = cv2.aruco.generateImageMarker(d, first_id + r * cols + c, side, borderBits=1)
+            y, x = y0 + r * pitch + (pitch - side) // 2, x0 + c * pitch + (pitch - side) // 2
+            img[y:y + side, x:x + side] = m
+    return img.astype(np.float32)
+
+
+def _charuco_texture(n: int, squares: tuple[int, int] = (5, 7), dict_name: str = "DICT_4X4_50", ratio: float = 0.75) -> np.ndarray:
+    """A ChArUco board of ``squares`` (cols, rows) on a white card (float32 n x n): OpenCV's own drawing."""
+    import cv2
+
+    cols, rows = squares
+    sq = n // (max(cols, rows) + 2)
+    board = cv2.aruco.CharucoBoard((cols, rows), 1.0, ratio, cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dict_name)))
+    img = np.full((n, n), 235, np.uint8)
+    b = board.generateImage((cols * sq, rows * sq), marginSize=0, borderBits=1)
+    y0, x0 = (n - rows * sq) // 2, (n - cols * sq) // 2
+    img[y0:y0 + rows * sq, x0:x0 + cols * sq] = np.where(b > 128, 235, 25)
+    return img.astype(np.float32)
+
+
+_SPECIAL_TEXTURES["charuco_5x7"] = lambda n: _charuco_texture(n, (5, 7))
+_SPECIAL_TEXTURES["apriltag_sheet"] = lambda n: _marker_sheet_texture(n, "DICT_APRILTAG_36h11", (3, 2))
+_SPECIAL_TEXTURES["aruco_sheet"] = lambda n: _marker_sheet_texture(n, "DICT_5X5_100", (3, 3), first_id=10)
+_SPECIAL_TEXTURES["chessboard_7x5_plain"] = lambda n: _chessboard_texture(n, (8, 6), frame=False)
+_SPECIAL_TEXTURES["chessboard_11x8_plain"] = lambda n: _chessboard_texture(n, (12, 9), frame=False)
+
+#: targets for ``render_target_over_background``: name -> planes in the target frame (z = 0, metres)
+TARGETS = {
+    "chessboard_9x6": lambda: [_plane([-0.15, -0.15, 0.0], [1, 0, 0], [0, 1, 0], 0.30, 0.30, "chessboard_plain")],
+    "chessboard_7x5": lambda: [_plane([-0.15, -0.15, 0.0], [1, 0, 0], [0, 1, 0], 0.30, 0.30, "chessboard_7x5_plain")],
+    "chessboard_11x8": lambda: [_plane([-0.15, -0.15, 0.0], [1, 0, 0], [0, 1, 0], 0.30, 0.30, "chessboard_11x8_plain")],
+    "apriltag_sheet": lambda: [_plane([-0.15, -0.15, 0.0], [1, 0, 0], [0, 1, 0], 0.30, 0.30, "apriltag_sheet")],
+    "aruco_sheet": lambda: [_plane([-0.15, -0.15, 0.0], [1, 0, 0], [0, 1, 0], 0.30, 0.30, "aruco_sheet")],
+    "charuco_5x7": lambda: [_plane([-0.15, -0.15, 0.0], [1, 0, 0], [0, 1, 0], 0.30, 0.30, "charuco_5x7")],
+}
+#: target poses (centre in the camera frame m, rotation vector deg) of the initial and goal views: a sheet turned
+#: and shifted before a fixed camera (``turn``: 25 deg; ``roll``: 70 deg about its normal; ``small``: 6 deg)
+TARGET_MOTIONS = {
+    "turn": (((0.02, 0.01, 0.62), (8.0, -6.0, 3.0)), ((-0.05, 0.03, 0.70), (-14.0, 16.0, 12.0))),
+    "roll": (((0.0, 0.0, 0.60), (10.0, 5.0, 0.0)), ((0.03, -0.02, 0.62), (-8.0, 12.0, 70.0))),
+    "small": (((0.0, 0.0, 0.60), (12.0, 0.0, 0.0)), ((0.01, 0.0, 0.61), (14.0, 5.0, 2.0))),
+}
+
+
+def _noisy(img: np.ndarray, noise: float, rng) -> np.ndarray:
+    return np.clip(img + rng.normal(0.0, noise, img.shape), 0, 255).astype(np.uint8) if noise > 0 else img.copy()
+
+
+def render_target_over_background(target: str = "apriltag_sheet", motion: str = "turn", background: np.ndarray | None = None,
+                                  size: tuple[int, int] = (640, 480), focal_px: float | None = None, noise: float = 1.5,
+                                  seed: int = 0) -> MovingObjectPair:
+    """A fixed camera, a ``target`` of :data:`TARGETS` at the two poses of :data:`TARGET_MOTIONS` ``motion``, over
+    ``background`` (a gray uint8 image, resized to ``size``: the same static pixels in both views) or, if None, a
+    textured backdrop 1.2 m away.  Each view gets its own Gaussian sensor noise (``noise`` gray levels).  Returns a
+    :class:`MovingObjectPair` (object 0 = the target; ``regions`` its box in the initial image).  Deterministic."""
+    import cv2
+
+    W, H = size
+    f = 1.1 * max(W, H) if focal_px is None else float(focal_px)
+    K = np.array([[f, 0, (W - 1) / 2.0 + 3.0], [0, f, (H - 1) / 2.0 - 2.0], [0, 0, 1.0]])
+    planes = TARGETS[target]()
+    (c0, r0), (c1, r1) = TARGET_MOTIONS[motion]
+    T0, T1 = _obj_pose(c0, r0), _obj_pose(c1, r1)
+    rng = np.random.default_rng(seed)
+    if background is None:
+        backdrop = [(np.eye(4), [_plane([-0.66, -0.5, 1.2], [1, 0, 0], [0, 1, 0], 1.32, 1.0, 3)])]
+        imgs = [_composite(K, size, backdrop + [(T, planes)]) for T in (T0, T1)]
+    else:
+        bg = cv2.resize(np.asarray(background, np.uint8), (W, H), interpolation=cv2.INTER_AREA).astype(np.float32)
+        xs, ys = np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float))
+        pix = np.stack([xs.ravel(), ys.ravel()], axis=1)
+        imgs = []
+        for T in (T0, T1):
+            im, z = _cast(K, T, pix, planes, 1024, want_image=True)
+            imgs.append(np.where(np.isfinite(z), im, bg.ravel()).reshape(H, W))
+    corners = np.array([[-0.15, -0.15, 0.0], [0.15, -0.15, 0.0], [0.15, 0.15, 0.0], [-0.15, 0.15, 0.0]])
+    q = (corners @ T0[:3, :3].T + T0[:3, 3]) @ K.T
+    q = q[:, :2] / q[:, 2:3]
+    x0, y0 = np.floor(q.min(0)).astype(int)
+    x1, y1 = np.ceil(q.max(0)).astype(int)
+    return MovingObjectPair(_noisy(imgs[0], noise, rng), _noisy(imgs[1], noise, rng), K, [T0], [T1],
+                            [(int(x0), int(y0), int(x1 - x0), int(y1 - y0))])
+
+
+def board_outline(grid_px: np.ndarray, pad_squares: float = 1.5) -> np.ndarray:
+    """(4, 2) pixels of a chessboard's outline: its inner-corner grid (rows, cols, 2) extended by ``pad_squares``
+    squares on every side (1 = the outer squares, more = the margin too), through the grid's homography."""
+    import cv2
+
+    rows, cols = grid_px.shape[:2]
+    jj, ii = np.meshgrid(np.arange(cols, dtype=float), np.arange(rows, dtype=float))
+    H, _ = cv2.findHomography(np.stack([jj, ii], -1).reshape(-1, 2), np.asarray(grid_px, float).reshape(-1, 2), 0)
+    p = pad_squares
+    box = np.array([[-p, -p], [cols - 1 + p, -p], [cols - 1 + p, rows - 1 + p], [-p, rows - 1 + p]])
+    return cv2.perspectiveTransform(box.reshape(-1, 1, 2), H).reshape(4, 2)
+
+
+def paste_board_view(view: np.ndarray, grid_px: np.ndarray, background: np.ndarray, pad_squares: float = 1.5,
+                     noise: float = 0.0, seed: int = 0) -> np.ndarray:
+    """The board of the gray ``view`` (inner-corner grid ``grid_px`` (rows, cols, 2) in its pixels) pasted at the same
+    pixels over ``background`` (gray uint8, resized to the view's size): the region :func:`board_outline`
+    (``pad_squares`` around the inner corners) comes from the view, the rest from the background; optional sensor
+    noise on the whole.  Two views of a calibration set pasted over one background make a fixed-camera pair whose
+    ground truth is the set's relative pose of the two views."""
+    import cv2
+
+    h, w = view.shape[:2]
+    bg = cv2.resize(np.asarray(background, np.uint8), (w, h), interpolation=cv2.INTER_AREA)
+    mask = np.zeros((h, w), np.uint8)
+    cv2.fillConvexPoly(mask, np.round(board_outline(grid_px, pad_squares)).astype(np.int32), 255, lineType=cv2.LINE_8)
+    out = np.where(mask > 0, np.asarray(view, np.uint8), bg).astype(np.float32)
+    return _noisy(out, noise, np.random.default_rng(seed))
