@@ -16,6 +16,7 @@ COMMANDS = {
     "render": ("ibvsplan.cli.render", "render", "Draw a plan: image paths over the goal image, camera path."),
     "demo": ("ibvsplan.cli.demo", "demo", "Run the paper-replica scene through every algorithm."),
     "info": ("ibvsplan.cli.info", "info_cmd", "Show what a bag, image or camera file holds (topics, rates, encodings)."),
+    "calibrate": ("ibvsplan.cli.calibrate", "calibrate", "Calibrate the camera from views of a chessboard or ChArUco board (-> --camera file)."),
 }
 
 

@@ -559,6 +559,36 @@ def _noisy(img: np.ndarray, noise: float, rng) -> np.ndarray:
     return np.clip(img + rng.normal(0.0, noise, img.shape), 0, 255).astype(np.uint8) if noise > 0 else img.copy()
 
 
+def _target_K(size: tuple[int, int], focal_px: float | None) -> np.ndarray:
+    W, H = size
+    f = 1.1 * max(W, H) if focal_px is None else float(focal_px)
+    return np.array([[f, 0, (W - 1) / 2.0 + 3.0], [0, f, (H - 1) / 2.0 - 2.0], [0, 0, 1.0]])
+
+
+def render_target_view(target: str, cMo: np.ndarray, background: np.ndarray | None = None,
+                       size: tuple[int, int] = (640, 480), focal_px: float | None = None, dist=None) -> tuple[np.ndarray, np.ndarray]:
+    """(float32 image (H, W) without noise, K) of one view of ``target`` (:data:`TARGETS`) at pose ``cMo`` (target ->
+    camera, metres) over ``background`` (gray uint8, resized to ``size``) or, if None, a textured backdrop 1.2 m
+    away.  ``dist``: OpenCV distortion coefficients (each raw pixel's ray through its undistorted position)."""
+    import cv2
+
+    W, H = size
+    K = _target_K(size, focal_px)
+    planes = TARGETS[target]()
+    xs, ys = np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float))
+    pix = np.stack([xs.ravel(), ys.ravel()], axis=1)
+    if dist is not None:
+        from .estimation.camera import CameraModel
+
+        pix = CameraModel(K, dist, size, "synthetic").undistort_px(pix)
+    im, z = _cast(K, cMo, pix, planes, 1024, want_image=True)
+    if background is None:
+        bg, _ = _cast(K, np.eye(4), pix, [_plane([-0.66, -0.5, 1.2], [1, 0, 0], [0, 1, 0], 1.32, 1.0, 3)], 1024, want_image=True)
+    else:
+        bg = cv2.resize(np.asarray(background, np.uint8), (W, H), interpolation=cv2.INTER_AREA).astype(np.float32).ravel()
+    return np.where(np.isfinite(z), im, bg).reshape(H, W), K
+
+
 def render_target_over_background(target: str = "apriltag_sheet", motion: str = "turn", background: np.ndarray | None = None,
                                   size: tuple[int, int] = (640, 480), focal_px: float | None = None, noise: float = 1.5,
                                   seed: int = 0) -> MovingObjectPair:
@@ -566,33 +596,37 @@ def render_target_over_background(target: str = "apriltag_sheet", motion: str = 
     ``background`` (a gray uint8 image, resized to ``size``: the same static pixels in both views) or, if None, a
     textured backdrop 1.2 m away.  Each view gets its own Gaussian sensor noise (``noise`` gray levels).  Returns a
     :class:`MovingObjectPair` (object 0 = the target; ``regions`` its box in the initial image).  Deterministic."""
-    import cv2
-
-    W, H = size
-    f = 1.1 * max(W, H) if focal_px is None else float(focal_px)
-    K = np.array([[f, 0, (W - 1) / 2.0 + 3.0], [0, f, (H - 1) / 2.0 - 2.0], [0, 0, 1.0]])
-    planes = TARGETS[target]()
     (c0, r0), (c1, r1) = TARGET_MOTIONS[motion]
     T0, T1 = _obj_pose(c0, r0), _obj_pose(c1, r1)
     rng = np.random.default_rng(seed)
-    if background is None:
-        backdrop = [(np.eye(4), [_plane([-0.66, -0.5, 1.2], [1, 0, 0], [0, 1, 0], 1.32, 1.0, 3)])]
-        imgs = [_composite(K, size, backdrop + [(T, planes)]) for T in (T0, T1)]
-    else:
-        bg = cv2.resize(np.asarray(background, np.uint8), (W, H), interpolation=cv2.INTER_AREA).astype(np.float32)
-        xs, ys = np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float))
-        pix = np.stack([xs.ravel(), ys.ravel()], axis=1)
-        imgs = []
-        for T in (T0, T1):
-            im, z = _cast(K, T, pix, planes, 1024, want_image=True)
-            imgs.append(np.where(np.isfinite(z), im, bg.ravel()).reshape(H, W))
+    (im0, K), (im1, _) = (render_target_view(target, T, background, size, focal_px) for T in (T0, T1))
     corners = np.array([[-0.15, -0.15, 0.0], [0.15, -0.15, 0.0], [0.15, 0.15, 0.0], [-0.15, 0.15, 0.0]])
     q = (corners @ T0[:3, :3].T + T0[:3, 3]) @ K.T
     q = q[:, :2] / q[:, 2:3]
     x0, y0 = np.floor(q.min(0)).astype(int)
     x1, y1 = np.ceil(q.max(0)).astype(int)
-    return MovingObjectPair(_noisy(imgs[0], noise, rng), _noisy(imgs[1], noise, rng), K, [T0], [T1],
+    return MovingObjectPair(_noisy(im0, noise, rng), _noisy(im1, noise, rng), K, [T0], [T1],
                             [(int(x0), int(y0), int(x1 - x0), int(y1 - y0))])
+
+
+def calibration_views(target: str = "chessboard_9x6", n: int = 10, size: tuple[int, int] = (640, 480),
+                      focal_px: float | None = None, dist=None, noise: float = 1.5, seed: int = 0):
+    """``n`` views of ``target`` tilted 15-40 deg in turn about different axes at 0.5-0.75 m, as a calibration
+    session takes them: ([gray uint8 images], K, [cMo]).  Deterministic."""
+    rng = np.random.default_rng(seed)
+    imgs, poses = [], []
+    K = _target_K(size, focal_px)
+    for k in range(n):
+        ang = 2 * np.pi * k / n
+        tilt = 15.0 + 25.0 * ((k * 7) % n) / max(n - 1, 1)
+        axis = np.array([np.cos(ang), np.sin(ang), 0.0])
+        rot = tilt * axis + np.array([0.0, 0.0, rng.uniform(-20, 20)])
+        centre = (rng.uniform(-0.05, 0.05), rng.uniform(-0.04, 0.04), rng.uniform(0.5, 0.75))
+        T = _obj_pose(centre, rot)
+        im, _ = render_target_view(target, T, None, size, focal_px, dist)
+        imgs.append(_noisy(im, noise, rng))
+        poses.append(T)
+    return imgs, K, poses
 
 
 def board_outline(grid_px: np.ndarray, pad_squares: float = 1.5) -> np.ndarray:

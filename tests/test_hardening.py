@@ -238,6 +238,15 @@ CASES = [
     ("three_images", lambda kit, d: (_copy(kit, d, "a.png", "b.png"), ["plan", "a.png", "b.png", "a.png", "-o", OUT])[1],
      2, "3 inputs"),
     ("no_inputs", lambda kit, d: ["plan", "-o", OUT], 2, "give --geometry FILE"),
+    # --- calibrate (issue 16): no target, an empty folder, a marker target, not an image
+    ("calibrate_no_target", lambda kit, d: (_copy(kit, d, "a.png", "b.png"), ["calibrate", "a.png", "b.png", "-o", "cam.yaml"])[1],
+     5, "no chessboard or ChArUco board found"),
+    ("calibrate_empty_folder", lambda kit, d: ((d / "views").mkdir(), ["calibrate", "views", "-o", "cam.yaml"])[1], 3,
+     "holds no image files"),
+    ("calibrate_marker_target", lambda kit, d: (_copy(kit, d, "a.png"), ["calibrate", "a.png", "--features", "aruco:DICT_4X4_50",
+                                                                          "-o", "cam.yaml"])[1], 2, "markers alone"),
+    ("calibrate_not_an_image", lambda kit, d: ((d / "v.png").write_text("not an image"), ["calibrate", "v.png", "-o", "cam.yaml"])[1],
+     3, "not a readable image"),
     ("geometry_and_inputs", lambda kit, d: (_copy(kit, d, "g.yaml", "a.png", "b.png"),
                                             ["plan", "a.png", "b.png", "--geometry", "g.yaml", "-o", OUT])[1], 2, "not both"),
     ("focal_nan", _est("--focal", "nan"), 2, "not a finite number"),
@@ -413,7 +422,7 @@ def invoke(args: list[str], cwd: Path):
 
 #: our stderr lines: error/warning lines, batch progress, and summary lines that name their input
 #: (``plan[geom.yaml]: ...``, issue 12)
-OUR_LINE = re.compile(r"^(error: |warning: |failed: |(plan|estimate|render|batch|simulate|demo)(\[[^\]]*\])?: )")
+OUR_LINE = re.compile(r"^(error: |warning: |failed: |(plan|estimate|render|batch|simulate|demo|calibrate)(\[[^\]]*\])?: )")
 
 
 def assert_clean_stderr(stderr: str, fd_err: str) -> None:

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["load_camera"]
+__all__ = ["load_camera", "camera_info_yaml", "write_camera_info"]
 
 
 def _mat(v, where, name):
@@ -216,3 +216,41 @@ def load_camera(path: "str | os.PathLike[str]"):
     if not isinstance(d, dict):
         raise InputError("camera file must be a mapping with camera_matrix", where=where)
     return _from_mapping(d, where)
+
+
+# ------------------------------------------------------------------------------------------ writer
+def camera_info_yaml(K: np.ndarray, dist: np.ndarray, image_size: tuple[int, int], distortion_model: str = "plumb_bob",
+                     camera_name: str = "camera", comment: str | None = None) -> str:
+    """ROS ``camera_info`` YAML text (camera_calibration's layout, read back by :func:`load_camera`): ``image_width``,
+    ``image_height``, ``camera_name``, ``camera_matrix``, ``distortion_model``, ``distortion_coefficients``,
+    ``rectification_matrix`` (identity: a monocular camera) and ``projection_matrix`` (the rectified camera,
+    ``cv2.getOptimalNewCameraMatrix`` with alpha 0, as ROS's calibrator writes it).  Numbers with 9 significant
+    digits: the same calibration gives the same bytes.  ``comment``: lines written first, as ``#`` comments."""
+    import cv2
+
+    K = np.asarray(K, np.float64).reshape(3, 3)
+    D = np.asarray(dist, np.float64).ravel()
+    w, h = (int(v) for v in image_size)
+    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(D))) or K[0, 0] <= 0 or K[1, 1] <= 0 or w <= 0 or h <= 0:
+        raise InputError("camera_info: K, distortion and image size must be finite and positive")
+    P = np.zeros((3, 4))
+    P[:, :3] = cv2.getOptimalNewCameraMatrix(K, D, (w, h), 0.0)[0] if np.any(D) else K
+    num = lambda v: format(float(v) + 0.0, ".9g")  # noqa: E731 (+0.0: no "-0")
+
+    def mat(name: str, a: np.ndarray) -> list[str]:
+        rows, cols = a.shape if a.ndim == 2 else (1, a.size)
+        return [f"{name}:", f"  rows: {rows}", f"  cols: {cols}", "  data: [" + ", ".join(num(v) for v in a.ravel()) + "]"]
+
+    lines = [f"# {c}" for c in (comment or "").splitlines()]
+    lines += [f"image_width: {w}", f"image_height: {h}", f"camera_name: {camera_name}", *mat("camera_matrix", K),
+              f"distortion_model: {distortion_model}", *mat("distortion_coefficients", D.reshape(1, -1)),
+              *mat("rectification_matrix", np.eye(3)), *mat("projection_matrix", P)]
+    return "\n".join(lines) + "\n"
+
+
+def write_camera_info(path: "str | os.PathLike[str]", K: np.ndarray, dist: np.ndarray, image_size: tuple[int, int],
+                      distortion_model: str = "plumb_bob", camera_name: str = "camera", comment: str | None = None) -> None:
+    """Write :func:`camera_info_yaml` to ``path`` atomically (temp file + rename; ``-`` = stdout)."""
+    from .atomic import write_text_atomic
+
+    write_text_atomic(path, camera_info_yaml(K, dist, image_size, distortion_model, camera_name, comment))
