@@ -26,7 +26,8 @@ import numpy as np
 
 from ..errors import EstimationError, InputError
 
-__all__ = ["ViewOutcome", "IntrinsicCalibration", "calibrate_views", "calibrate_hint", "check_calibration_target",
+__all__ = ["ViewOutcome", "IntrinsicCalibration", "calibrate_views", "calibrate_hint", "with_calibrate_hint",
+           "check_calibration_target",
            "MIN_VIEWS", "MAX_RMS_PX",
            "MAX_FOCAL_STD", "DISTORTION_MODELS"]
 
@@ -89,6 +90,14 @@ def calibrate_hint(inputs: Sequence[str] | None = None, topic: str | None = None
         cmd = "ibvsplan calibrate " + " ".join(shlex.quote(str(i)) for i in inputs) + f" MORE_VIEWS... -o {out}"
     return (f"calibrate the camera from {MIN_VIEWS} or more views of the target ({cmd}) and give --camera {out}; "
             "or --focal PX, or a calibration-free route (--probe PROBE; --infinity-roi X,Y,W,H)")
+
+
+def with_calibrate_hint(exc: EstimationError, inputs: Sequence[str], topic: str | None = None) -> EstimationError:
+    """``exc`` with its generic :func:`calibrate_hint` replaced by the one for the user's ``inputs`` (other errors
+    unchanged)."""
+    if exc.hint != calibrate_hint():
+        return exc
+    return EstimationError(exc.what, where=exc.where, hint=calibrate_hint(inputs, topic))
 
 
 # ----------------------------------------------------------------------------------------- target detection
