@@ -28,10 +28,13 @@ def estimation_options(f):
         click.option("--principal-point", default=None, metavar="U,V",
                      callback=check_with("ibvsplan.pipeline:_principal_point"),
                      help="Principal point in pixels (OpenCV origin). [default: calibration, else the image centre]"),
-        click.option("--features", default="sift", show_default=True, metavar="KIND",
+        click.option("--features", default="auto", show_default=True, metavar="KIND",
                      callback=check_with("ibvsplan.pipeline:check_features"),
-                     help="sift | orb | chessboard:COLSxROWS (inner corners, e.g. chessboard:9x6) | "
-                          "aruco:DICT (e.g. aruco:DICT_4X4_50) | apriltag:FAMILY (e.g. apriltag:36h11)."),
+                     help="auto (a target seen in both views: a chessboard of any size, AprilTag 36h11/25h9/16h5 or "
+                          "ArUco markers, a ChArUco board; else sift) | sift | orb | chessboard:COLSxROWS (inner "
+                          "corners, e.g. chessboard:9x6) | aruco:DICT (e.g. aruco:DICT_4X4_50) | apriltag:FAMILY "
+                          "(e.g. apriltag:36h11) | charuco:COLSxROWS:DICT (squares).  With a calibration, a target's "
+                          "motion comes from its geometry (route target)."),
         click.option("--matches", type=click.Path(dir_okay=False), default=None, metavar="FILE",
                      help="CSV of correspondences (header u0,v0,u1,v1[,u2,v2][,id]; raw pixels; u2,v2 = the probe "
                           "image, for --probe); skips detection."),

@@ -35,7 +35,7 @@ __all__ = ["geometry_from_inputs", "estimate_geometry", "plan_to_output_pixels",
 
 #: every keyword of the estimation options (``cli/_estimation_options.py``) with its default.
 ESTIMATION_OPTION_DEFAULTS: dict[str, Any] = {
-    "camera": None, "focal": None, "principal_point": None, "features": "sift", "matches": None,
+    "camera": None, "focal": None, "principal_point": None, "features": "auto", "matches": None,
     "roi": (), "mask": (), "points": "12", "homography_solution": "auto", "undistorted_output": False,
     "ransac_px": None, "motion": "auto", "probe": None, "infinity_roi": None, "infinity_mask": None,
     "strict": False,
@@ -141,16 +141,16 @@ def check_route_options(bag: bool, options: dict) -> None:
 
 
 def check_features(spec: str) -> str:
-    """Validate a ``--features`` spelling (sift, orb, chessboard:CxR, aruco:DICT, apriltag:FAMILY)."""
+    """Validate a ``--features`` spelling (auto, sift, orb, chessboard:CxR, aruco:DICT, apriltag:FAMILY, charuco:CxR:DICT)."""
     from .estimation.features import FEATURE_KINDS
     from .estimation.targets import is_target_spec, parse_target
 
     s = str(spec).strip()
     if is_target_spec(s):
         parse_target(s)
-    elif s.lower() not in FEATURE_KINDS:
+    elif s.lower() not in FEATURE_KINDS + ("auto",):
         raise InputError(f"unknown feature detector {s!r}",
-                         hint="use sift, orb, chessboard:COLSxROWS, aruco:DICT_4X4_50 or apriltag:36h11")
+                         hint="use auto, sift, orb, chessboard:COLSxROWS, aruco:DICT_4X4_50, apriltag:36h11 or charuco:COLSxROWS:DICT")
     return s
 
 
@@ -215,7 +215,7 @@ def _gray_pair(img0, img1) -> tuple[np.ndarray, np.ndarray]:
     return img0, img1
 
 
-def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features: str = "sift", matches=None,
+def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features: str = "auto", matches=None,
                       roi0=None, roi1=None, mask0=None, mask1=None, points: "int | str | None" = 12,
                       focal: float | None = None, principal_point=None, homography_solution: "str | int" = "auto",
                       undistorted_output: bool = False, ransac_px: float | None = None,
@@ -255,6 +255,7 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
     from .estimation.motion import check_motion_mode, segment_motions
     from .estimation.report import assemble_report
     from .estimation.selection import select
+    from .estimation.target_pose import target_route_options
     from .estimation.twoview import RANSAC_PX, route_needs_K, two_view_model
     from .estimation.verification import verify
 
@@ -344,6 +345,9 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
         opts["far_mask"] = far[c]
     if not needs_K:
         opts.setdefault("image_size", size)
+    if route == "essential" and (target_opts := target_route_options(corr, cal, c)) is not None:
+        route = "target"  # a calibrated target: the motion from its geometry (estimation.target_pose)
+        opts.update(target_opts)
     model = two_view_model(p0u[c], p1u[c], cal, route, homography_solution=homography_solution, ransac_px=thr,
                            exact=corr.exact, static=static, **opts)
     if cal.method == "self-calibrated" and model.model == "homography":
@@ -371,8 +375,9 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, camera=None, features:
 
         fsens = focal_sensitivity(model, p0u[c], p1u[c], cam.K, size, max(thr, 3.0) if corr.exact else thr)
         if fsens.verdict == "dependent":
-            raise EstimationError(fsens.message(), hint="give --camera FILE or --focal PX, or a calibration-free route "
-                                                        "(--probe PROBE; --infinity-roi X,Y,W,H)")
+            from .estimation.intrinsics import calibrate_hint
+
+            raise EstimationError(fsens.message(), hint=calibrate_hint())
     # FOV: the undistorted sensor (lens distortion), else the image
     fov = None
     if cam.has_distortion:
@@ -589,12 +594,17 @@ def geometry_from_inputs(inputs: Sequence[str], **options: Any) -> tuple[Geometr
 
         inf_mask = read_gray(inf_mask, "infinity mask", max_pixels)
     tm["load"] = time.perf_counter() - t0
-    geom, report = estimate_geometry(
-        img0, img1, camera=camera, features=opts["features"], matches=matches, roi0=roi0, roi1=roi1, mask0=m0, mask1=m1,
-        points=opts["points"], focal=opts["focal"], principal_point=opts["principal_point"],
-        homography_solution=opts["homography_solution"], undistorted_output=bool(opts["undistorted_output"]),
-        ransac_px=opts["ransac_px"], motion=opts["motion"], timings=tm, probe=probe_img, infinity_roi=inf_roi,
-        infinity_mask=inf_mask)
+    try:
+        geom, report = estimate_geometry(
+            img0, img1, camera=camera, features=opts["features"], matches=matches, roi0=roi0, roi1=roi1, mask0=m0, mask1=m1,
+            points=opts["points"], focal=opts["focal"], principal_point=opts["principal_point"],
+            homography_solution=opts["homography_solution"], undistorted_output=bool(opts["undistorted_output"]),
+            ransac_px=opts["ransac_px"], motion=opts["motion"], timings=tm, probe=probe_img, infinity_roi=inf_roi,
+            infinity_mask=inf_mask)
+    except EstimationError as exc:  # the want of K: the hint names `ibvsplan calibrate` with the user's input
+        from .estimation.intrinsics import with_calibrate_hint
+
+        raise with_calibrate_hint(exc, inputs, opts.get("topic")) from None
     report["inputs"] = inputs
     geom.meta["estimation"]["inputs"] = inputs
     for key, path in (("probe", opts["probe"]), ("infinity", opts["infinity_mask"])):
