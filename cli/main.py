@@ -86,6 +86,8 @@ def cli() -> None:
       ibvsplan demo --out demo_out
       ibvsplan plan --geometry geometry.yaml -o plan.csv
       ibvsplan plan initial.png goal.png -o plan.csv
+      ibvsplan calibrate calib_views/ -o camera.yaml
+      ibvsplan plan initial.png goal.png --camera camera.yaml -o plan.csv   # --features auto finds a target
     """
 
 

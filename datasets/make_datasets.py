@@ -29,8 +29,13 @@ Written (names are what `ibvsplan batch` and datasets/Makefile.example use):
 ``bags/synth_probe_ros1.bag``         ROS1: /camera/image_raw (mono8) + /camera/camera_info of the same
                                       scene: frame 0 initial, frame 1 the probe (``--probe-index 1``),
                                       frames 2.. the camera moving to the goal (last frame)
+``calib/view_00.png`` .. ``_09.png``  10 views (640x480) of a 9x6 chessboard tilted 15-40 deg, lens with
+                                      radial distortion: for ``ibvsplan calibrate datasets/calib``
+``pairs/board_initial.png``,          a fixed camera (the same lens) and the chessboard turned 25 deg before
+``_goal.png``                         a textured backdrop: ``--features auto`` (the default) finds the board
 ``truth.yaml``                        K, the image size, the frame poses cMo (object -> camera); under
-                                      ``probe:`` the probe set's files, probe index, K and poses
+                                      ``probe:`` the probe set's files, probe index, K and poses; under
+                                      ``calib:`` the calibration set's K, distortion and the board pair's poses
 ====================================  =========================================================
 
 They are generated, not committed (``datasets/.gitignore``): binary bags would grow the
@@ -139,6 +144,7 @@ def write_all(out: Path, frames: int, size: tuple[int, int], force: bool) -> lis
         "cMo": [np.round(c, 12) for c in poses],
     }
     truth["probe"] = write_probe_set(out, frames, size, fresh)
+    truth["calib"] = write_calibration_set(out, fresh)
     p = fresh(out / "truth.yaml")
     write_text_atomic(p, dump_yaml(truth))
     return written
@@ -189,6 +195,36 @@ def write_probe_set(out: Path, frames: int, size: tuple[int, int], fresh) -> dic
         "probe_translation_m": list(PROBE_T_M),
         "K": K,
         "cMo": [np.round(c, 12) for c in poses],
+    }
+
+
+CALIB_VIEWS, CALIB_DIST = 10, (-0.12, 0.05, 0.0, 0.0, 0.0)
+
+
+def write_calibration_set(out: Path, fresh) -> dict:
+    """Views of a chessboard for ``calibrate`` and a fixed-camera board pair (issue 16); returns their truth."""
+    import cv2
+
+    from ibvsplan.io.atomic import write_bytes_atomic
+    from ibvsplan.synthetic_images import TARGET_MOTIONS, _noisy, _obj_pose, calibration_views, render_target_view
+
+    imgs, K, poses = calibration_views("chessboard_9x6", CALIB_VIEWS, dist=list(CALIB_DIST))
+    fresh(out / "calib").mkdir(parents=True)
+    for i, g in enumerate(imgs):
+        write_bytes_atomic(out / "calib" / f"view_{i:02d}.png", cv2.imencode(".png", g)[1].tobytes())
+    rng = np.random.default_rng(7)
+    board = [_obj_pose(c, r) for c, r in TARGET_MOTIONS["turn"]]
+    for name, T in zip(("board_initial.png", "board_goal.png"), board):
+        g = _noisy(render_target_view("chessboard_9x6", T, None, (640, 480), None, list(CALIB_DIST))[0], 1.5, rng)
+        write_bytes_atomic(fresh(out / "pairs" / name), cv2.imencode(".png", g)[1].tobytes())
+    return {
+        "note": "calib/view_*.png: views of a 9x6 chessboard (calibration_views) through K and dist; pairs/board_*.png: "
+                "the same camera fixed, the board moved (board_cMo: initial, goal)",
+        "image_size": [640, 480],
+        "K": K,
+        "dist": list(CALIB_DIST),
+        "views_cMo": [np.round(c, 12) for c in poses],
+        "board_cMo": [np.round(c, 12) for c in board],
     }
 
 

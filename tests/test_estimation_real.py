@@ -14,10 +14,10 @@ from ibvsplan.pipeline import estimate_geometry
 pytestmark = pytest.mark.shared_data
 
 # Named tolerances against the datasets' ground truth (PnP on the board / tag, itself ~0.6-3 deg from the robot).
-CHESSBOARD_ROT_TOL_DEG = 2.0        # franka eye-in-hand, calibrated, chessboard 9x6 (measured max 1.2)
-CHESSBOARD_2022_ROT_TOL_DEG = 4.5   # older eye-in-hand set (measured max 3.5)
-APRILTAG_NOMINAL_TOL_DEG = 2.5      # duckietown single tag, rotation vs the nominal angle (measured max 1.8)
-APRILTAG_E2H_MEDIAN_TOL_DEG = 3.0   # franka eye-to-hand single tag (measured median 1.8)
+# A calibrated target's motion comes from its geometry (route target, issue 16): PnP on each view.
+CHESSBOARD_ROT_TOL_DEG = 0.5        # franka eye-in-hand, calibrated, chessboard 9x6 (measured max 0.26; homography: 1.2)
+CHESSBOARD_2022_ROT_TOL_DEG = 0.5   # older eye-in-hand set (measured max 0.24; homography: 3.5)
+APRILTAG_E2H_TOL_DEG = 1.6          # franka eye-to-hand single tag, the pairs it plans, vs PnP (measured max 1.55)
 GRAF_MATCH_TOL_PX = 1.6             # median |p1 - H_gt p0| of the kept SIFT points (measured 0.64)
 GRAF_MATCH_P90_TOL_PX = 2.5         # its 90th percentile (measured 1.16; 6.9 before the precise SIFT upscale)
 
@@ -55,7 +55,7 @@ def test_franka_chessboard_rotation(shared_data):
         Rg = (A @ np.linalg.inv(B))[:3, :3]
         geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"),
                                       camera=cam, features="chessboard:9x6", points="all")
-        assert rep["model"] == "homography" and geom.m == 54
+        assert rep["model"] == "target" and geom.m == 54
         errs.append(rot_err_deg(R_est(geom), Rg))
     assert max(errs) < CHESSBOARD_ROT_TOL_DEG, errs
 
@@ -145,6 +145,10 @@ def test_graffiti_matches_agree_with_ground_truth_homography(shared_data):
 
 
 def test_duckietown_apriltag_rotation(shared_data):
+    """One 6.5 cm tag seen by the wide-angle camera (f 331 px) with 1.2-1.4 px of corner misfit: its corners fix the
+    rotation only to +-3.8-6.3 deg (1 sigma), so the tag's pose is refused with the number (issue 16), where the
+    homography of its 4 corners planned within 1.8 deg of the nominal angles (itself approximate: PnP gives 16.5
+    for 20, 27.9 for 30)."""
     import yaml
 
     from ibvsplan.estimation.camera import CameraModel
@@ -157,24 +161,36 @@ def test_duckietown_apriltag_rotation(shared_data):
     cam = CameraModel(np.array(info["K"], float).reshape(3, 3), None, (info["width"], info["height"]), "test_info.yaml")
     img0 = read_gray(d / "test_image_rotation_0.png")
     for rz in (-60, -40, -20, 20, 40, 60):
-        geom, rep = estimate_geometry(img0, read_gray(d / f"test_image_rotation_{rz}.png"), camera=cam, features="apriltag:36h11")
-        assert geom.m == 4 and geom.ids[0].startswith("m")
-        assert abs(rep["theta_deg"] - abs(rz)) < APRILTAG_NOMINAL_TOL_DEG, (rz, rep["theta_deg"])
+        with pytest.raises(EstimationError) as ei:
+            estimate_geometry(img0, read_gray(d / f"test_image_rotation_{rz}.png"), camera=cam, features="apriltag:36h11")
+        assert ei.value.exit_code == 5 and "fixes the rotation only to" in ei.value.what
 
 
 def test_franka_eye_to_hand_apriltag(shared_data):
+    """One 4.8 cm tag: every pair plans within APRILTAG_E2H_TOL_DEG of the PnP poses, or is refused because the
+    tag fixes the rotation to no better than 1 deg (1 sigma: pairs with view 1 or 2, small and far).  Default
+    options (auto) and the explicit spelling agree."""
+    import itertools
+
     from ibvsplan.io.images import read_gray
 
     d, frames, cam = _visp(shared_data, "visp_franka_eye_to_hand", "franka_image-", "franka_camera.xml", "cMo_pnp_ippe")
-    errs = []
-    for a, b in [(1, 3), (3, 4), (3, 8), (4, 7), (5, 8), (6, 7)]:
+    planned = 0
+    for a, b in itertools.combinations(range(1, 9), 2):
         A = np.array(frames[f"franka_image-{a}.png"]["cMo_pnp_ippe"])
         B = np.array(frames[f"franka_image-{b}.png"]["cMo_pnp_ippe"])
         Rg = (A @ np.linalg.inv(B))[:3, :3]
-        geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"),
-                                      camera=cam, features="apriltag:36h11")
-        errs.append(rot_err_deg(R_est(geom), Rg))
-    assert np.median(errs) < APRILTAG_E2H_MEDIAN_TOL_DEG, errs
+        i0, i1 = read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png")
+        try:
+            geom, rep = estimate_geometry(i0, i1, camera=cam, features="apriltag:36h11")
+        except EstimationError as e:
+            assert "fixes the rotation only to" in e.what and a <= 2, (a, b, e.one_line())
+            continue
+        planned += 1
+        assert rep["route"] == "target" and rot_err_deg(R_est(geom), Rg) < APRILTAG_E2H_TOL_DEG, (a, b)
+        g2, r2 = estimate_geometry(i0, i1, camera=cam)
+        assert r2["features"] == "auto -> apriltag 36h11, 1 tag" and np.allclose(g2.G_0_from_1, geom.G_0_from_1)
+    assert planned >= 14
 
 
 def test_rbt_sequence_sift_calibrated(shared_data):
@@ -192,7 +208,8 @@ def test_rbt_sequence_sift_calibrated(shared_data):
         pytest.skip("frame 96 absent")
     Ma, Mb = np.array(grid[a], float).reshape(4, 4), np.array(grid[b], float).reshape(4, 4)
     Rg = (Ma @ np.linalg.inv(Mb))[:3, :3]
-    geom, rep = estimate_geometry(read_gray(d / f"color_image_{a:04d}.png"), read_gray(d / f"color_image_{b:04d}.png"), camera=cam)
+    geom, rep = estimate_geometry(read_gray(d / f"color_image_{a:04d}.png"), read_gray(d / f"color_image_{b:04d}.png"), camera=cam,
+                                  features="sift")
     assert rot_err_deg(R_est(geom), Rg) < 1.5
 
 
@@ -204,7 +221,7 @@ def test_bag_input_uses_camera_info(shared_data, tmp_path):
         pytest.skip("generated bag absent")
     geom, rep = geometry_from_inputs([str(bag)], features="chessboard:9x6", initial_index=0, goal_index=1,
                                      topic=None, initial_time=None, goal_time=None)
-    assert rep["focal_source"].startswith("bag:") and rep["model"] == "homography"
+    assert rep["focal_source"].startswith("bag:") and rep["model"] == "target"
     assert len(rep["bag"]["stamps_ns"]) == 2
 
 
@@ -236,7 +253,7 @@ def test_duckietown_sift_plans_the_tag_or_refuses_never_no_motion(shared_data):
         img1 = read_gray(d / f"test_image_rotation_{rz}.png")
         for c in (cam, None):
             try:
-                geom, rep = estimate_geometry(img0, img1, camera=c)
+                geom, rep = estimate_geometry(img0, img1, camera=c, features="sift")
             except EstimationError as e:   # the motions, or the evidence, with the numbers and a hint
                 assert ("move" in e.what and "--roi" in (e.hint or "")) or "inliers of" in e.what, e.one_line()
                 continue
@@ -258,7 +275,8 @@ def test_duckietown_static_pair_no_nan_no_numpy_warning(shared_data):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
-            geom, rep = estimate_geometry(read_gray(d / "test_image_rotation_0.png"), read_gray(d / "test_image_rotation_-70.png"))
+            geom, rep = estimate_geometry(read_gray(d / "test_image_rotation_0.png"), read_gray(d / "test_image_rotation_-70.png"),
+                                          features="sift")
         except EstimationError as e:
             assert e.exit_code == 5 and "do not move" in e.what
         else:
@@ -284,7 +302,8 @@ def test_franka_eye_to_hand_sift_plans_the_moving_arm_or_refuses(shared_data):
         B = np.array(frames[f"franka_image-{b}.png"]["rMe_robot"])
         Rg = (np.linalg.inv(bMc) @ A @ np.linalg.inv(B) @ bMc)[:3, :3]
         try:
-            geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"), camera=cam)
+            geom, rep = estimate_geometry(read_gray(d / f"franka_image-{a}.png"), read_gray(d / f"franka_image-{b}.png"), camera=cam,
+                                          features="sift")
         except EstimationError as e:
             assert "inliers of" in e.what and "rotation varies" in e.what, e.one_line()
             continue
@@ -311,7 +330,8 @@ def test_sift_on_a_chessboard_refuses_rather_than_plan_wrong(shared_data):
         Rg = (A @ np.linalg.inv(B))[:3, :3]
         for c in (None, cam):
             try:
-                geom, rep = estimate_geometry(read_gray(d / f"image-{a}.png"), read_gray(d / f"image-{b}.png"), camera=c)
+                geom, rep = estimate_geometry(read_gray(d / f"image-{a}.png"), read_gray(d / f"image-{b}.png"), camera=c,
+                                              features="sift")
             except EstimationError:
                 refused += 1
                 continue
@@ -333,7 +353,7 @@ def test_unrelated_real_images_are_refused(shared_data):
 
 
 # ------------------------------------------------------------------ a coarse-guess focal the rotation depends on
-DUCK_FOCAL_PX, DUCK_PP = 331.4, (528.0, 396.0)   # test_info.yaml's K (fx 329.9, fy 332.9), as a user types it
+DUCK_FOCAL_PX = 331.4   # test_info.yaml's K (fx 329.9, fy 332.9), as a user types it
 
 
 @pytest.mark.parametrize("folder,prefix,camfile", [("visp_eye_in_hand_2022", "image-", "camera.xml"),
@@ -358,7 +378,10 @@ def test_visp_chessboard_without_camera_is_refused_with_the_focal_numbers(shared
 
 def test_duckietown_apriltag_without_K_is_refused_and_plans_with_the_focal(shared_data, tmp_path):
     """The wide-angle duckietown camera (f 331 px, guess 1267 px): the guess doubled the rotation (30 -> 86.6 deg,
-    planned).  Now `plan` exits 5 with one error line; with --focal 331.4 --principal-point 528,396 it plans."""
+    planned).  Now `plan` exits 5 with one error line whose hint names `ibvsplan calibrate` with the inputs; with
+    --focal 331.4 --principal-point 528,396 the tag's own pose is judged, and one small tag fixes the rotation to
+    no better than +-4 deg there: refused with that number (before issue 16: planned from the homography of its
+    corners, within 2.5 deg of the nominal angles)."""
     import subprocess
     import sys
 
@@ -368,14 +391,8 @@ def test_duckietown_apriltag_without_K_is_refused_and_plans_with_the_focal(share
     r = subprocess.run(cmd + ["-o", str(tmp_path / "p.csv")], capture_output=True, text=True, timeout=180)
     lines = r.stderr.splitlines()
     assert r.returncode == 5 and len(lines) == 1 and lines[0].startswith("error: ") and "focal is not observable" in lines[0]
+    assert f"ibvsplan calibrate {a} {b} MORE_VIEWS... -o camera.yaml" in lines[0]
     assert not (tmp_path / "p.csv").exists()
     r = subprocess.run(cmd + ["--focal", str(DUCK_FOCAL_PX), "--principal-point", "528,396", "-o", str(tmp_path / "p.csv")],
                        capture_output=True, text=True, timeout=180)
-    assert r.returncode == 0, r.stderr
-    from ibvsplan.io.images import read_gray
-
-    img0 = read_gray(a)
-    for rz in (-60, -20, 30, 50):
-        geom, rep = estimate_geometry(img0, read_gray(d / f"test_image_rotation_{rz}.png"), features="apriltag:36h11",
-                                      focal=DUCK_FOCAL_PX, principal_point=DUCK_PP)
-        assert abs(rep["theta_deg"] - abs(rz)) < APRILTAG_NOMINAL_TOL_DEG, (rz, rep["theta_deg"])
+    assert r.returncode == 5 and "fixes the rotation only to" in r.stderr and not (tmp_path / "p.csv").exists()

@@ -274,7 +274,8 @@ TARGET_ROT_TOL_DEG = 0.5   # marker/board corners on a rendered 640x480 image
 def test_aruco_markers(motion):
     p = pair("aruco", motion)
     geom, rep = estimate_geometry(p.img0, p.img1, camera=gt_camera(p), features="aruco:DICT_4X4_50", points="all")
-    assert rep["model"] == "homography" and geom.m == 16
+    # a calibrated target: the motion from its geometry (route target, issue 16)
+    assert rep["model"] == "target" and rep["route"] == "target" and geom.m == 16
     assert set(geom.ids) == {f"m{i}.{k}" for i in range(4) for k in range(4)}
     assert errors(p, geom)[0] < TARGET_ROT_TOL_DEG
 

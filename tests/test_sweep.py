@@ -64,7 +64,7 @@ def test_rbt_short_baseline_is_not_decomposed_as_a_plane(shared_data):
     grid = json.loads((d / "apriltag_data.json").read_text())["grid"]
     M = np.array(grid[0], float).reshape(4, 4) @ np.linalg.inv(np.array(grid[20], float).reshape(4, 4))
     geom, rep = estimate_geometry(read_gray(d / "color_image_0000.png"), read_gray(d / "color_image_0020.png"),
-                                  camera=load_camera(d / "camera.xml"))
+                                  camera=load_camera(d / "camera.xml"), features="sift")   # (auto: the tag board)
     assert rep["model"] == "essential"
     R = np.linalg.inv(geom.K) @ geom.G_0_from_1 @ geom.K
     assert rotation_angle_deg(R.T @ M[:3, :3]) < 2.0
@@ -102,7 +102,7 @@ def test_visp_chessboard_sift_without_calibration_does_not_self_calibrate_on_the
     if not d.is_dir():
         pytest.skip("visp_franka_eye_in_hand absent")
     with pytest.raises(EstimationError) as ei:
-        estimate_geometry(read_gray(d / "franka_image-2.png"), read_gray(d / "franka_image-3.png"))
+        estimate_geometry(read_gray(d / "franka_image-2.png"), read_gray(d / "franka_image-3.png"), features="sift")
     assert "focal is not observable" in ei.value.what and "coarse guess 768 px" in ei.value.what
 
 
