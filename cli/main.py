@@ -16,6 +16,7 @@ COMMANDS = {
     "render": ("ibvsplan.cli.render", "render", "Draw a plan: image paths over the goal image, camera path."),
     "demo": ("ibvsplan.cli.demo", "demo", "Run the paper-replica scene through every algorithm."),
     "info": ("ibvsplan.cli.info", "info_cmd", "Show what a bag, image, camera, plan or geometry file holds."),
+    "calibrate": ("ibvsplan.cli.calibrate", "calibrate", "Calibrate the camera from views of a chessboard or ChArUco board (-> --camera file)."),
 }
 
 
@@ -85,6 +86,8 @@ def cli() -> None:
       ibvsplan demo --out demo_out
       ibvsplan plan --geometry geometry.yaml -o plan.csv
       ibvsplan plan initial.png goal.png -o plan.csv
+      ibvsplan calibrate calib_views/ -o camera.yaml
+      ibvsplan plan initial.png goal.png --camera camera.yaml -o plan.csv   # --features auto finds a target
     """
 
 

@@ -36,7 +36,7 @@ __all__ = ["EstimationOptions", "FrameSelection", "PlanRequest", "check_usage", 
            "parse_frames", "parse_margin", "ALGORITHM_NAMES", "BAG_OPTION_NAMES", "ESTIMATION_OPTION_NAMES",
            "PLAN_OPTION_NAMES", "DEFAULT_ALGORITHM", "DEFAULT_SAMPLES", "DEFAULT_MARGIN_PX", "DEFAULT_FEATURES",
            "DEFAULT_POINTS", "DEFAULT_RANSAC_PX", "DEFAULT_MAX_PIXELS", "MOTION_MODES", "HOMOGRAPHY_SOLUTIONS",
-           "FEATURE_KINDS"]
+           "FEATURE_KINDS", "AUTO_FEATURES", "DEFAULT_MAX_VIEWS"]
 
 # ------------------------------------------------------------------------------------------ names and defaults
 #: the planner's algorithms (light copy of ``ibvsplan.core.algorithms.ALGORITHMS``, the registry; a test keeps
@@ -46,8 +46,10 @@ ALGORITHM_NAMES = ("a", "b", "c", "cmin")
 DEFAULT_ALGORITHM = "cmin"
 DEFAULT_SAMPLES = 101
 DEFAULT_MARGIN_PX = 20.0
-#: ``--features``: natural features (``ibvsplan.estimation.features.FEATURE_KINDS``) or a target spelling
-DEFAULT_FEATURES = "sift"
+#: ``--features``: ``auto`` (a calibration target seen in both views, else SIFT: ``ibvsplan.estimation.target_search``;
+#: ``target_search.AUTO``), natural features (``ibvsplan.estimation.features.FEATURE_KINDS``) or a target spelling
+AUTO_FEATURES = "auto"
+DEFAULT_FEATURES = AUTO_FEATURES
 FEATURE_KINDS = ("sift", "orb")
 #: ``--points`` (``ibvsplan.estimation.selection.DEFAULT_POINTS``)
 DEFAULT_POINTS = 12
@@ -55,6 +57,9 @@ DEFAULT_POINTS = 12
 DEFAULT_RANSAC_PX = 1.5
 #: ``--max-pixels`` when not given (``ibvsplan.io.images.DEFAULT_MAX_PIXELS``)
 DEFAULT_MAX_PIXELS = 100_000_000
+#: ``calibrate --max-views``: frames taken from a bag, evenly spread (``ibvsplan.io.views``): enough views for a
+#: calibration, few enough to detect in seconds
+DEFAULT_MAX_VIEWS = 30
 MOTION_MODES = ("auto", "all", "moving")            # ibvsplan.estimation.motion.MOTION_MODES
 HOMOGRAPHY_SOLUTIONS = ("auto", "1", "2")
 
@@ -126,10 +131,11 @@ def parse_principal_point(spec) -> tuple[float, float] | None:
 
 
 def parse_features(spec) -> str:
-    """Validate a ``--features`` spelling (sift, orb, chessboard:CxR, aruco:DICT, apriltag:FAMILY) -> the spelling
-    without surrounding blanks.  A target spelling is checked by ``ibvsplan.estimation.targets`` (imported then)."""
+    """Validate a ``--features`` spelling (auto, sift, orb, chessboard:CxR, aruco:DICT, apriltag:FAMILY,
+    charuco:CxR:DICT) -> the spelling without surrounding blanks.  A target spelling is checked by
+    ``ibvsplan.estimation.targets`` (imported then)."""
     s = str(spec).strip()
-    if s.lower() in FEATURE_KINDS:
+    if s.lower() in FEATURE_KINDS or s.lower() == AUTO_FEATURES:
         return s
     from .estimation.targets import is_target_spec, parse_target
 
@@ -137,7 +143,8 @@ def parse_features(spec) -> str:
         parse_target(s)
     else:
         raise InputError(f"unknown feature detector {s!r}",
-                         hint="use sift, orb, chessboard:COLSxROWS, aruco:DICT_4X4_50 or apriltag:36h11")
+                         hint="use auto, sift, orb, chessboard:COLSxROWS, aruco:DICT_4X4_50, apriltag:36h11 or "
+                              "charuco:COLSxROWS:DICT")
     return s
 
 
@@ -238,10 +245,11 @@ class EstimationOptions:
     """The estimation options (``ibvsplan estimate``, ``plan`` and ``batch`` on images or bags), typed.
 
     ``camera``: a calibration file (path) or a ``CameraModel``; None = a bag's CameraInfo, else self-calibrate.
-    ``focal`` (px) / ``principal_point`` (u, v px) override its K.  ``features``: ``sift | orb | chessboard:CxR |
-    aruco:DICT | apriltag:FAMILY``.  ``matches``: a CSV path or ``Matches`` / (p0_px, p1_px[, ids]) raw pixels
-    (skips detection).  ``roi``: (initial, goal), each (x, y, w, h) px or None; ``mask``: (initial, goal), each
-    a path or a uint8 array (non-zero = use) or None.  ``points``: how many to plan for (None = all).
+    ``focal`` (px) / ``principal_point`` (u, v px) override its K.  ``features``: ``auto`` (a target seen in both
+    views, else SIFT) ``| sift | orb | chessboard:CxR | aruco:DICT | apriltag:FAMILY | charuco:CxR:DICT``.
+    ``matches``: a CSV path or ``Matches`` / (p0_px, p1_px[, ids]) raw pixels (skips detection).  ``roi``:
+    (initial, goal), each (x, y, w, h) px or None; ``mask``: (initial, goal), each a path or a uint8 array
+    (non-zero = use) or None.  ``points``: how many to plan for (None = all).
     ``homography_solution``: ``auto | 1 | 2``.  ``undistorted_output``: write plans in undistorted pixels.
     ``ransac_px``: inlier threshold (None = ``DEFAULT_RANSAC_PX``).  ``motion``: ``auto | all | moving``.
     ``probe``: a probe image (path or gray array): the probe route.  ``infinity_roi`` (x, y, w, h) px or

@@ -86,8 +86,9 @@ def test_spellings_are_parsed_once_into_typed_fields():
 def test_the_old_keyword_form_is_reproduced():
     """``as_kwargs`` gives the keywords as the CLI passed them before the bundles: the batch's options fingerprint
     (stored in every batch plan) is over them, so it is unchanged for the CLI's own spellings."""
-    old_cli_defaults = {  # what click passed to the pipeline before (ESTIMATION_OPTION_DEFAULTS)
-        "camera": None, "focal": None, "principal_point": None, "features": "sift", "matches": None,
+    old_cli_defaults = {  # what click passed to the pipeline before (ESTIMATION_OPTION_DEFAULTS; features: auto
+        # since issue 16, so the fingerprint of a default batch changed once, with its estimates)
+        "camera": None, "focal": None, "principal_point": None, "features": "auto", "matches": None,
         "roi": (), "mask": (), "points": "12", "homography_solution": "auto", "undistorted_output": False,
         "ransac_px": None, "motion": "auto", "probe": None, "infinity_roi": None, "infinity_mask": None,
         "strict": False, "max_pixels": None}

@@ -8,6 +8,7 @@ imports the one route it runs: start-up time), or all of them for a name it does
     essential  ``twoview``   essential matrix / homography / rotation with the calibration stage's K
     probe      ``probe``     the translation probe: three views, no K (issue 9)
     infinity   ``infinity``  points at infinity: the far matches' homography is G, no K (issue 9)
+    target     ``target_pose``  a calibrated target's motion from its geometry: PnP on each view (issue 16)
 
 A new route: a module with a function decorated ``@register_route("name", needs_K=...)`` (copy
 ``infinity.infinity_route``: the smallest), and its import in :func:`load`.
@@ -24,7 +25,7 @@ __all__ = ["TWO_VIEW_ROUTES", "K_FREE_ROUTES", "RouteConfig", "TwoViewModel", "R
            "two_view_model"]
 
 #: the built-in routes (their modules are imported by :func:`load`)
-ROUTE_NAMES = ("essential", "probe", "infinity")
+ROUTE_NAMES = ("essential", "probe", "infinity", "target")
 
 
 def load(name: str | None = None) -> None:
@@ -38,6 +39,8 @@ def load(name: str | None = None) -> None:
         from . import probe  # noqa: F401
     if name in (None, "infinity") or name not in ROUTE_NAMES:
         from . import infinity  # noqa: F401
+    if name in (None, "target") or name not in ROUTE_NAMES:
+        from . import target_pose  # noqa: F401
 
 
 def route_needs_K(name: str) -> bool:
