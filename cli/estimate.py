@@ -22,9 +22,12 @@ from ._help import OUTPUT, GroupedCommand
 def estimate(inputs, output, **opts):
     """Estimate G, g and depths (up to one scale) from INITIAL GOAL images, or one bag.
 
-    Matches features (or target corners), calibrates (file, bag CameraInfo, options,
-    or focal self-calibration), estimates the two-view geometry and keeps a
-    well-spread subset of inliers.  Writes the geometry file read by
+    Matches target corners (--features auto, the default: a chessboard, markers
+    or a ChArUco board seen in both views) or natural features (SIFT otherwise),
+    calibrates (file, bag CameraInfo, options, or focal self-calibration; make a
+    camera file with `ibvsplan calibrate`), estimates the two-view geometry (a
+    calibrated target: from its pose in each view) and keeps a well-spread
+    subset of inliers.  Writes the geometry file read by
     `ibvsplan plan --geometry`, with the K used and the estimation report as
     metadata.  The report summary and warnings go to stderr, each line naming the
     input (estimate[INPUTS]: ..., warning: estimate[INPUTS]: ...).  Nothing is written
@@ -33,7 +36,8 @@ def estimate(inputs, output, **opts):
     \b
     Example:
       ibvsplan estimate initial.png goal.png -o geometry.yaml
-      ibvsplan estimate a.png b.png --camera calib.yaml --features chessboard:9x6 -o geometry.yaml
+      ibvsplan estimate a.png b.png --camera camera.yaml -o geometry.yaml   # a target seen in both (auto), else SIFT
+      ibvsplan estimate a.png b.png --camera camera.yaml --features sift -o geometry.yaml   # name the detector
       ibvsplan estimate run.bag --initial-index 0 --goal-index -1 -o geometry.yaml
       ibvsplan estimate initial.png goal.png --probe probe.png -o geometry.yaml     # no K: translation probe
       ibvsplan estimate run.bag --probe-index 1 -o geometry.yaml
@@ -68,7 +72,8 @@ def estimate(inputs, output, **opts):
 def summary_line(r, label: str = "estimate", output: str | None = None) -> str:
     """One stderr line summarising an estimation report (an ``EstimationReport``, or its ``to_dict()``; ``label``:
     e.g. ``estimate[a.png b.png]``); it ends with the route that found G: for the calibrated route the model it
-    used (``route essential | homography | rotation (calibrated | self-calibrated | coarse-guess)``), else
+    used (``route essential | homography | rotation (calibrated | self-calibrated | coarse-guess)``), a calibrated
+    target's pose ``route target (calibrated)``, else
     ``route probe``, ``route infinity``.  The numbers are those of the report's file record (rounded)."""
     if hasattr(r, "to_dict"):
         r = r.to_dict()
