@@ -114,13 +114,23 @@ class Route:
 
 
 def resolve_route(opts: EstimationOptions, img0: np.ndarray, route: str | None = None,
-                  route_options: dict | None = None) -> Route:
-    """The route of an estimate: ``route`` if given (an in-memory caller's choice), else what the options select:
-    a probe image -> ``probe``; a far region (``infinity_roi`` / ``infinity_mask``) -> ``infinity``; else the
-    calibrated route ``essential``.  UsageError (exit 2) for contradicting choices; InputError (exit 3) for a probe
-    image or a far region that does not fit the initial image ``img0`` (gray (H, W))."""
+                  route_options: dict | None = None, *, corr=None, K_given: bool = False) -> Route:
+    """The route of an estimate: ``route`` if given (an in-memory caller's choice), else what the options and the
+    correspondences select: a probe image -> ``probe``; a far region (``infinity_roi`` / ``infinity_mask``) ->
+    ``infinity``; a target's corners with its geometry (``corr.target_xyz``: a target named by ``--features`` or
+    found by ``auto``) and a K given (``K_given``: file, bag CameraInfo, ``--focal``) -> ``target`` (the motion from
+    the target's geometry, ``estimation.target_pose``; an uncalibrated target takes ``essential``'s homography,
+    where the focal check judges it); else the calibrated route ``essential``.  UsageError (exit 2) for
+    contradicting choices; InputError (exit 3) for a probe image or a far region that does not fit the initial
+    image ``img0`` (gray (H, W)).
+
+    The pipeline asks twice: before stage 1 (``corr`` None: the probe route matches three views, a far region is
+    checked before any matching) and once the correspondences and the prior calibration are known (stage 2a)."""
     from .estimation.routes import route_needs_K
 
+    if route is None and corr is not None and K_given and getattr(corr, "target_xyz", None) is not None \
+            and opts.probe is None and not opts.far_given:
+        return Route("target", route_needs_K("target"), None, dict(route_options or {}))
     name = route or "essential"
     probe = opts.probe
     if probe is not None or name == "probe":
@@ -290,6 +300,8 @@ def _stage_two_view(e: _Estimate) -> None:
         extra["p2_px"] = e.p2u[c]
     if e.far is not None:
         extra["far_mask"] = e.far[c]
+    if e.route.name == "target" and e.corr.target_xyz is not None:  # the target's geometry of the chosen corners
+        extra.update(target_xyz=e.corr.target_xyz[c], target_group=e.corr.target_group[c])
     if not e.route.needs_K:
         extra.setdefault("image_size", e.size)
     e.config = RouteConfig(homography_solution=e.opts.homography_solution, ransac_px=e.thr, exact=e.corr.exact,
@@ -325,8 +337,10 @@ def _stage_verification(e: _Estimate) -> None:
         e.fsens = focal_sensitivity(e.model, e.p0u[c], e.p1u[c], cal.camera.K, e.size,
                                     max(thr, 3.0) if e.corr.exact else thr)
         if e.fsens.verdict == "dependent":
-            raise EstimationError(e.fsens.message(), hint="give --camera FILE or --focal PX, or a calibration-free "
-                                                          "route (--probe PROBE; --infinity-roi X,Y,W,H)")
+            from .estimation.intrinsics import calibrate_hint
+
+            # the hint names `ibvsplan calibrate`; geometry_from_inputs puts the user's inputs in it
+            raise EstimationError(e.fsens.message(), hint=calibrate_hint())
 
 
 def _stage_selection(e: _Estimate) -> None:
@@ -368,6 +382,8 @@ def _stage_report(e: _Estimate):
     if e.route.name == "probe":
         rep.probe = _route_record(e.model.checks, e.corr.stats, ("keypoints_probe", "matches_initial_goal",
                                                                  "matches_initial_probe", "tracks"))
+    elif e.route.name == "target":  # the target's own pose: how well it fixes the rotation (estimation.target_pose)
+        rep.target.update({f"pose_{k}": v for k, v in e.model.checks.items()})
     elif e.route.name == "infinity":
         roi = e.opts.infinity_roi
         rep.infinity = _route_record(e.model.checks, {
@@ -410,7 +426,7 @@ def estimate_geometry(img0: np.ndarray, img1: np.ndarray, opts: "EstimationOptio
     the options select, :func:`resolve_route`), ``route_options`` its extra keywords; ``timings``: a dict the
     stages add their seconds to.  The report is also ``Geometry.meta['estimation']`` (without the timings).
 
-    Old form (one release, DeprecationWarning): ``estimate_geometry(img0, img1, camera=None, features="sift", ...,
+    Old form (one release, DeprecationWarning): ``estimate_geometry(img0, img1, camera=None, features="auto", ...,
     roi0, roi1, mask0, mask1, ...)`` returns (Geometry, report dict).
     """
     if not isinstance(opts, EstimationOptions):
@@ -437,6 +453,7 @@ def _estimate(img0, img1, opts: EstimationOptions, correspondences=None, route=N
     _stage_correspondences(e, img0, img1, correspondences)   # 1
     t1 = time.perf_counter()
     _stage_ideal_pixels(e)                                    # 2a
+    e.route = resolve_route(opts, img0, route, route_options, corr=e.corr, K_given=e.prior is not None)
     _stage_motion(e)                                          # 3
     _stage_calibration(e)                                     # 2b
     _stage_two_view(e)                                        # 4
@@ -489,7 +506,12 @@ def geometry_from_inputs(inputs: Sequence[str], opts: "EstimationOptions | None"
     t0 = time.perf_counter()
     img0, img1, pair, in_memory = _read_inputs(inputs, opts, frames)
     tm["load"] = time.perf_counter() - t0
-    e, rep = _estimate(img0, img1, in_memory, timings=tm)
+    try:
+        e, rep = _estimate(img0, img1, in_memory, timings=tm)
+    except EstimationError as exc:  # a refusal for want of K: its hint names `ibvsplan calibrate` with these inputs
+        from .estimation.intrinsics import with_calibrate_hint
+
+        raise with_calibrate_hint(exc, inputs, frames.topic) from None
     _record_inputs(rep, inputs, opts, pair)
     geom = _geometry(e, rep)
     if opts.strict:

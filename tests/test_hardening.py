@@ -248,6 +248,19 @@ CASES = [
      "--undistorted-output: estimation or bag option(s), for INPUTS"),
     ("geometry_with_options", _plan("--camera", "cam.yaml", "--points", "all", "--topic", "/cam"), 2,
      "--camera, --points, --topic: estimation or bag option(s)"),
+    # --- calibrate (issue 16): no target, an empty folder, a marker target, not an image
+    ("calibrate_no_target", lambda kit, d: (_copy(kit, d, "a.png", "b.png"), ["calibrate", "a.png", "b.png", "-o", "cam.yaml"])[1],
+     5, "no chessboard or ChArUco board found"),
+    ("calibrate_empty_folder", lambda kit, d: ((d / "views").mkdir(), ["calibrate", "views", "-o", "cam.yaml"])[1], 3,
+     "holds no image files"),
+    ("calibrate_marker_target", lambda kit, d: (_copy(kit, d, "a.png"), ["calibrate", "a.png", "--features", "aruco:DICT_4X4_50",
+                                                                          "-o", "cam.yaml"])[1], 2, "markers alone"),
+    ("calibrate_not_an_image", lambda kit, d: ((d / "v.png").write_text("not an image"), ["calibrate", "v.png", "-o", "cam.yaml"])[1],
+     3, "not a readable image"),
+    ("calibrate_features_empty", lambda kit, d: (_copy(kit, d, "a.png"), ["calibrate", "a.png", "--features", "", "-o",
+                                                                           "cam.yaml"])[1], 2, "--features': the value is empty"),
+    ("calibrate_camera_name_empty", lambda kit, d: (_copy(kit, d, "a.png"), ["calibrate", "a.png", "--camera-name", "",
+                                                                              "-o", "cam.yaml"])[1], 2, "the value is empty"),
     ("geometry_and_inputs", lambda kit, d: (_copy(kit, d, "g.yaml", "a.png", "b.png"),
                                             ["plan", "a.png", "b.png", "--geometry", "g.yaml", "-o", OUT])[1], 2, "not both"),
     ("focal_nan", _est("--focal", "nan"), 2, "not a finite number"),
@@ -557,7 +570,7 @@ def invoke(args: list[str], cwd: Path):
 
 #: our stderr lines: error/warning lines, batch progress, and summary lines that name their input
 #: (``plan[geom.yaml]: ...``, issue 12)
-OUR_LINE = re.compile(r"^(error: |warning: |failed: |(plan|estimate|render|batch|simulate|demo)(\[[^\]]*\])?: )")
+OUR_LINE = re.compile(r"^(error: |warning: |failed: |(plan|estimate|render|batch|simulate|demo|calibrate)(\[[^\]]*\])?: )")
 
 
 def assert_clean_stderr(stderr: str, fd_err: str) -> None:

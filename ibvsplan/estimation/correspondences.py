@@ -5,7 +5,10 @@
 ``ids`` (n,), ``kind``, ``score`` (n,) descriptor distance ratio or None, ``stats``, ``exact``):
 
 * ``matches`` given (``--matches``): those pixels (checked to lie inside the images), kind ``matches``;
-* a target spelling (``chessboard:CxR``, ``aruco:DICT``, ``apriltag:FAMILY``): exact corner ids, ``exact=True``;
+* a target spelling (``chessboard:CxR``, ``aruco:DICT``, ``apriltag:FAMILY``, ``charuco:CxR:DICT``): exact corner ids,
+  ``exact=True``, and the target's geometry (``target_xyz``, ``target_group``);
+* ``auto``: a target found in both views (``target_search``: any chessboard, common marker dictionaries, ChArUco
+  boards), else SIFT; ``stats['auto']`` says which;
 * ``sift`` / ``orb``: ratio test + mutual check; matches that repeat another one (the same pixel in both
   images within ``DUPLICATE_PX``: SIFT returns one keypoint per dominant orientation) are dropped, so that
   every match counts once as evidence.
@@ -24,7 +27,7 @@ import numpy as np
 from ..errors import InputError
 from .features import Correspondences
 
-__all__ = ["find_correspondences", "find_tracks", "drop_duplicates", "DUPLICATE_PX"]
+__all__ = ["find_correspondences", "find_tracks", "auto_correspondences", "drop_duplicates", "DUPLICATE_PX"]
 
 #: two matches closer than this (px) in both images are one match
 DUPLICATE_PX = 0.5
@@ -73,6 +76,8 @@ def find_correspondences(img0: np.ndarray, img1: np.ndarray, features: str = "si
     from .targets import is_target_spec, target_correspondences
 
     spec = str(features).strip()
+    if spec.lower() == "auto":
+        return auto_correspondences(img0, img1, roi0, roi1, mask0, mask1, timings=tm)
     if is_target_spec(spec):
         corr = target_correspondences(img0, img1, spec, roi0, roi1, mask0, mask1)
         tm["detect"] = tm.get("detect", 0.0) + time.perf_counter() - t0
@@ -80,6 +85,46 @@ def find_correspondences(img0: np.ndarray, img1: np.ndarray, features: str = "si
     from .features import match_features
 
     return drop_duplicates(match_features(img0, img1, spec.lower(), roi0, roi1, mask0, mask1, timings=tm))
+
+
+def auto_correspondences(img0: np.ndarray, img1: np.ndarray, roi0=None, roi1=None, mask0=None, mask1=None,
+                         timings: dict | None = None) -> Correspondences:
+    """Stage 1 for ``--features auto``: the target found in both views (``target_search.find_target``), else SIFT
+    matches (``features.match_features``, duplicates dropped as for ``--features sift``; OpenCV's RNG seeded with 0
+    first, as the pipeline does before stage 1, so the matches are those of ``--features sift``).  ``stats['auto']``
+    names what was used; ``timings['detect']`` includes the search."""
+    import cv2
+
+    from .features import match_features
+    from .target_search import find_target
+
+    tm = timings if timings is not None else {}
+    t0 = time.perf_counter()
+    corr = find_target(img0, img1, roi0, roi1, mask0, mask1)
+    tm["target_search"] = tm.get("target_search", 0.0) + time.perf_counter() - t0
+    if corr is not None:
+        tm["detect"] = tm.get("detect", 0.0) + time.perf_counter() - t0
+        return corr
+    # the search drew from OpenCV's RNG (the sector-based chessboard detector); FLANN's trees draw from it too:
+    # seeded as the pipeline seeds stage 1, auto without a target gives exactly --features sift's matches
+    cv2.setRNGSeed(0)
+    corr = drop_duplicates(match_features(img0, img1, "sift", roi0, roi1, mask0, mask1, timings=tm))
+    corr.stats["auto"] = "sift"
+    return corr
+
+
+def _auto_for_three(img0, img1, img2, roi0, roi1, mask0, mask1, tm: dict) -> tuple[str, str]:
+    """``--features auto`` for three views: (spelling, what was found) of the target seen in the initial and goal
+    views when the probe view shows the same one, else SIFT."""
+    from .target_search import find_target
+
+    t0 = time.perf_counter()
+    t01 = find_target(img0, img1, roi0, roi1, mask0, mask1)
+    t02 = None if t01 is None else find_target(img0, img2, roi0, roi0, mask0, mask0)
+    tm["target_search"] = tm.get("target_search", 0.0) + time.perf_counter() - t0
+    if t01 is not None and t02 is not None and t02.kind == t01.kind:
+        return t01.kind, str(t01.stats["auto"])
+    return "sift", "sift"
 
 
 def find_tracks(img0: np.ndarray, img1: np.ndarray, img2: np.ndarray | None, features: str = "sift", matches=None,
@@ -118,7 +163,9 @@ def find_tracks(img0: np.ndarray, img1: np.ndarray, img2: np.ndarray | None, fea
         raise InputError("no probe image given", hint="give --probe PROBE (or --probe-index I for a bag)")
     from .targets import is_target_spec
 
-    spec = str(features).strip()
+    spec, auto = str(features).strip(), None
+    if spec.lower() == "auto":
+        spec, auto = _auto_for_three(img0, img1, img2, roi0, roi1, mask0, mask1, tm)
     if is_target_spec(spec):
         c01 = find_correspondences(img0, img1, spec, None, roi0, roi1, mask0, mask1, timings=tm)
         c02 = find_correspondences(img0, img2, spec, None, roi0, roi0, mask0, mask0, timings=tm)
@@ -135,6 +182,8 @@ def find_tracks(img0: np.ndarray, img1: np.ndarray, img2: np.ndarray | None, fea
     where = {i: k for k, i in enumerate(c01.ids)}
     corr = c01.subset(np.array([where[i] for i in ids], dtype=np.int64))
     corr.stats.update(matches_initial_goal=c01.n, matches_initial_probe=c02.n, tracks=corr.n)
+    if auto is not None:
+        corr.stats["auto"] = auto
     if "keypoints1" in c02.stats:
         corr.stats["keypoints_probe"] = int(c02.stats["keypoints1"])
     return corr, p2
